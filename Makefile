@@ -1,0 +1,40 @@
+# photokit -- the two commands of the README, and a few helpers.
+#   make demo   set up .venv, install, run the main job
+#   make test   set up .venv, install, run ruff and every test (library, chapters, exercises)
+PYTHON ?= python3
+VENV   ?= .venv
+PY      = $(VENV)/bin/python
+STAMP   = $(VENV)/.photokit-installed
+export MPLBACKEND = Agg
+
+.PHONY: setup test demo lab lint bench clean
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+lint: setup
+	$(VENV)/bin/ruff check photokit tests benchmarks
+
+test: setup lint
+	$(PY) -m pytest
+
+demo: setup
+	$(VENV)/bin/photokit demo
+
+# JupyterLab on the chapters, with the MyST .md files opening as notebooks (jupytext).
+lab: setup
+	@mkdir -p $(VENV)/share/jupyter/lab/settings
+	@printf '%s\n' '{"@jupyterlab/docmanager-extension:plugin": {"defaultViewers": {"markdown": "Jupytext Notebook", "myst": "Jupytext Notebook"}}}' \
+		> $(VENV)/share/jupyter/lab/settings/overrides.json
+	$(VENV)/bin/jupyter lab --notebook-dir=chapters
+
+bench: setup
+	$(PY) benchmarks/rotation_projection.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build *.egg-info

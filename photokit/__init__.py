@@ -1,0 +1,34 @@
+"""photokit -- a textbook workbench for analytical photogrammetry.
+
+The library climbs the ladder of the chapters: :mod:`~photokit.rotation` (ch. 01),
+:mod:`~photokit.camera` and :mod:`~photokit.collinearity` (ch. 02), ...  Heavy modules are
+imported on first use: ``photokit.symbolic`` (sympy) and ``photokit.plot`` (matplotlib) are never
+loaded by ``import photokit``.
+
+>>> import photokit as pk
+>>> M = pk.rotation.opk_to_matrix(0.1, 0.2, 0.3)
+>>> pk.rotation.is_rotation(M)
+True
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from . import camera, collinearity, errors, rotation
+
+__version__ = "0.1.0"
+
+__all__ = ["camera", "collinearity", "errors", "rotation", "symbolic", "plot", "__version__"]
+
+_LAZY = {"symbolic", "plot", "cli"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'photokit' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | _LAZY)

@@ -1,0 +1,453 @@
+r"""Interior orientation, lens distortion and image/pixel frames (chapter 02).
+
+Frames
+------
+*Photogrammetric image frame* (CE597, Wolf): millimetres, origin at the centre of the format
+(fiducial centre), x to the right, y up; the camera frame has its origin at the projection centre,
+the same x and y, and z pointing *back*, so the (positive) image plane is ``z = -c``.  The
+principal point is ``(xp, yp)`` in the image frame.
+
+*Computer-vision frame* (Schindler, OpenCV): camera z forward, y down; pixels with the origin at the
+centre of the top-left pixel, u to the right (column), v down (row).  The camera frames differ by
+the rotation :data:`R_PG_TO_CV` ``= diag(1, -1, -1)``; the image frames by :class:`PixelFrame`.
+
+Interior orientation
+--------------------
+Schindler's eq. (4) calibration matrix with shear ``s`` and scale difference ``m``,
+
+.. math:: K = \begin{bmatrix} c & c s & x_p \\ 0 & c(1+m) & y_p \\ 0 & 0 & 1 \end{bmatrix},
+
+acts on the normalised photogrammetric ray ``(-U/W, -V/W, 1)``: ``x = xp + c (xn + s yn)``,
+``y = yp + c (1 + m) yn``.
+
+Lens distortion: the sign question
+----------------------------------
+With ``xbar = x - xp``, ``ybar = y - yp``, ``r^2 = xbar^2 + ybar^2`` the displacement is
+
+.. math::
+    \Delta x &= \bar x (q_2 r + k_1 r^2 + q_4 r^3 + k_2 r^4 + k_3 r^6)
+               + (1 + p_3 r^2)\,[p_1 (r^2 + 2\bar x^2) + 2 p_2 \bar x \bar y] \\
+    \Delta y &= \bar y (q_2 r + k_1 r^2 + q_4 r^3 + k_2 r^4 + k_3 r^6)
+               + (1 + p_3 r^2)\,[2 p_1 \bar x \bar y + p_2 (r^2 + 2\bar y^2)]
+
+(Brown's ``k1..k3, p1, p2`` with the ``p3`` factor of the CE597 slides; Schindler's eq. 9 radial
+form ``q2, q4``).  The *same* polynomial is used in two ways in the literature, and a set of
+coefficients means nothing until you know which:
+
+* ``model="forward"`` (Schindler eq. 8, OpenCV): the polynomial is evaluated at the *ideal*
+  coordinates and added, ``x_observed = x_ideal + Delta(x_ideal)``.  :func:`distort` is explicit,
+  :func:`undistort` iterates (Newton).
+* ``model="correction"`` (CE597's ``dist_x``, Wolf, most photogrammetric calibration reports):
+  the polynomial is evaluated at the *observed* coordinates and removed,
+  ``x_ideal = x_observed - Delta(x_observed)``.  :func:`undistort` is explicit, :func:`distort`
+  iterates.
+
+The two agree to first order in the coefficients; they differ by ``O(Delta * dDelta/dx)``
+(tested).  Some programs (e.g. Australis-style reports) *add* their correction,
+``x_ideal = x_observed + Delta'``; since ``Delta`` is linear in the coefficients that is
+``model="correction"`` with every coefficient negated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from . import _validate as _v
+from .errors import ConvergenceError, ShapeError
+
+__all__ = [
+    "Distortion",
+    "InteriorOrientation",
+    "PixelFrame",
+    "R_PG_TO_CV",
+    "calibration_matrix",
+    "distortion_offset",
+    "distortion_offset_jacobian",
+    "distort",
+    "undistort",
+    "fiducial_centre",
+    "RC10_2061",
+    "RC10_2061_FIDUCIALS",
+]
+
+#: Rotation from the photogrammetric camera frame (z back, y up) to the computer-vision one
+#: (z forward, y down): ``R_cv = R_PG_TO_CV @ M``.
+R_PG_TO_CV = np.diag([1.0, -1.0, -1.0])
+
+_COEFFS = ("k1", "k2", "k3", "p1", "p2", "p3", "q2", "q4")
+
+
+@dataclass(frozen=True)
+class Distortion:
+    """Lens distortion coefficients (units: image units, e.g. ``k1`` in mm^-2 when x is in mm).
+
+    Parameters
+    ----------
+    k1, k2, k3 : radial (Brown) coefficients of ``r^2, r^4, r^6``
+    p1, p2 : decentering coefficients; ``p3`` the CE597 factor ``(1 + p3 r^2)``
+    q2, q4 : Schindler's radial form ``(q2 r^2 + q4 r^4) / r`` (odd powers of r)
+    model : ``"forward"`` or ``"correction"`` -- see the module docstring (the sign question)
+
+    >>> d = Distortion(k1=1e-5)
+    >>> d.is_zero, Distortion().is_zero
+    (False, True)
+    """
+
+    k1: float = 0.0
+    k2: float = 0.0
+    k3: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    p3: float = 0.0
+    q2: float = 0.0
+    q4: float = 0.0
+    model: Literal["forward", "correction"] = "forward"
+
+    def __post_init__(self):
+        if self.model not in ("forward", "correction"):
+            raise ShapeError(f"Distortion.model must be 'forward' or 'correction', got {self.model!r}.")
+        for name in _COEFFS:
+            object.__setattr__(self, name, _v.scalar(getattr(self, name), f"Distortion.{name}"))
+
+    @property
+    def is_zero(self) -> bool:
+        return all(getattr(self, n) == 0.0 for n in _COEFFS)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """``[k1, k2, k3, p1, p2, p3, q2, q4]``."""
+        return np.array([getattr(self, n) for n in _COEFFS])
+
+    def to_opencv(self, c: float) -> np.ndarray:
+        """OpenCV ``distCoeffs = [k1, k2, p1, p2, k3]`` (normalised units, y down) for principal
+        distance ``c``.  Only the forward Brown model without ``p3, q2, q4`` has an OpenCV twin.
+
+        ``k_i^cv = k_i c^(2i)``; with the y flip and OpenCV's order of the tangential terms,
+        ``p1^cv = -p2 c`` and ``p2^cv = p1 c``.
+        """
+        if self.model != "forward" or self.p3 or self.q2 or self.q4:
+            raise ShapeError(
+                "only a forward Brown model (k1..k3, p1, p2; p3 = q2 = q4 = 0) has an OpenCV "
+                "equivalent; convert the model first."
+            )
+        return np.array([self.k1 * c**2, self.k2 * c**4, -self.p2 * c, self.p1 * c, self.k3 * c**6])
+
+    @classmethod
+    def from_opencv(cls, dist, c: float) -> Distortion:
+        """Inverse of :meth:`to_opencv` (``dist = [k1, k2, p1, p2, k3]`` or ``[k1, k2, p1, p2]``)."""
+        d = np.zeros(5)
+        dd = _v.finite(_v.as_float_array(dist, "dist"), "dist").ravel()
+        if dd.size not in (4, 5):
+            raise ShapeError(f"dist must hold 4 or 5 OpenCV coefficients, got {dd.size}.")
+        d[: dd.size] = dd
+        return cls(k1=d[0] / c**2, k2=d[1] / c**4, k3=d[4] / c**6, p1=d[3] / c, p2=-d[2] / c)
+
+
+@dataclass(frozen=True)
+class InteriorOrientation:
+    """Interior orientation of a camera in the photogrammetric image frame.
+
+    Parameters
+    ----------
+    c : principal distance (> 0), image units (mm)
+    xp, yp : principal point
+    shear, scale_diff : Schindler's ``s`` and ``m`` (eq. 4); zero for a metric camera
+    distortion : :class:`Distortion`
+
+    >>> io = InteriorOrientation(c=153.167, xp=0.001, yp=-0.053)
+    >>> float(io.K[0, 0]), float(io.K[1, 2])
+    (153.167, -0.053)
+    """
+
+    c: float
+    xp: float = 0.0
+    yp: float = 0.0
+    shear: float = 0.0
+    scale_diff: float = 0.0
+    distortion: Distortion = field(default_factory=Distortion)
+
+    def __post_init__(self):
+        object.__setattr__(self, "c", _v.scalar(self.c, "c", positive=True))
+        for name in ("xp", "yp", "shear", "scale_diff"):
+            object.__setattr__(self, name, _v.scalar(getattr(self, name), name))
+        if not isinstance(self.distortion, Distortion):
+            raise ShapeError("distortion must be a photokit.camera.Distortion.")
+        if self.scale_diff <= -1.0:
+            raise ShapeError("scale_diff must be > -1 (c (1 + m) is the y scale).")
+
+    @property
+    def K(self) -> np.ndarray:
+        """Schindler's eq. (4) calibration matrix."""
+        return calibration_matrix(self.c, self.xp, self.yp, self.shear, self.scale_diff)
+
+    def replace(self, **changes) -> InteriorOrientation:
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return replace(self, **changes)
+
+    def pixel_K(self, frame: PixelFrame) -> np.ndarray:
+        """Calibration matrix in *pixels* for the computer-vision pose ``R_cv = R_PG_TO_CV @ M``.
+
+        ``x_pixel ~ pixel_K @ R_cv @ (X - X0)`` reproduces ``frame.image_to_pixel`` of the
+        photogrammetric projection (without distortion).
+        """
+        sx, sy = frame.pixel_size, frame.pixel_size_y
+        u0, v0 = frame.centre
+        c, s, m = self.c, self.shear, self.scale_diff
+        return np.array(
+            [
+                [c / sx, -c * s / sx, u0 + self.xp / sx],
+                [0.0, c * (1.0 + m) / sy, v0 - self.yp / sy],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+
+
+def calibration_matrix(c, xp=0.0, yp=0.0, shear=0.0, scale_diff=0.0) -> np.ndarray:
+    """Schindler's eq. (4): ``K = [[c, c s, xp], [0, c (1 + m), yp], [0, 0, 1]]``.
+
+    >>> calibration_matrix(100.0, 1.0, 2.0)
+    array([[100.,   0.,   1.],
+           [  0., 100.,   2.],
+           [  0.,   0.,   1.]])
+    """
+    c = _v.scalar(c, "c", positive=True)
+    return np.array(
+        [[c, c * float(shear), float(xp)], [0.0, c * (1.0 + float(scale_diff)), float(yp)], [0.0, 0.0, 1.0]]
+    )
+
+
+@dataclass(frozen=True)
+class PixelFrame:
+    """Pixel <-> photogrammetric image coordinates.
+
+    Pixel coordinates ``(u, v)``: origin at the centre of the top-left pixel, u along a row
+    (right), v down the columns.  Image coordinates ``(x, y)``: origin at the centre of the
+    sensor, x right, y up, in the units of ``pixel_size`` (mm per pixel).
+
+    ``u = x / pixel_size + (width - 1)/2``,  ``v = -y / pixel_size_y + (height - 1)/2``.
+
+    >>> f = PixelFrame(width=3, height=3, pixel_size=0.01)
+    >>> f.image_to_pixel([0.01, 0.01])
+    array([2., 0.])
+    """
+
+    width: int
+    height: int
+    pixel_size: float
+    pixel_size_y: float | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "pixel_size", _v.scalar(self.pixel_size, "pixel_size", positive=True))
+        psy = self.pixel_size if self.pixel_size_y is None else self.pixel_size_y
+        object.__setattr__(self, "pixel_size_y", _v.scalar(psy, "pixel_size_y", positive=True))
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise ShapeError("width and height must be positive pixel counts.")
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """Pixel coordinates of the sensor centre."""
+        return (self.width - 1) / 2.0, (self.height - 1) / 2.0
+
+    @property
+    def format_size(self) -> tuple[float, float]:
+        """Sensor size (width, height) in image units."""
+        return self.width * self.pixel_size, self.height * self.pixel_size_y
+
+    def image_to_pixel(self, xy) -> np.ndarray:
+        xy_, single = _v.points(xy, 2, "xy")
+        u0, v0 = self.centre
+        uv = np.column_stack([xy_[:, 0] / self.pixel_size + u0, -xy_[:, 1] / self.pixel_size_y + v0])
+        return uv[0] if single else uv
+
+    def pixel_to_image(self, uv) -> np.ndarray:
+        uv_, single = _v.points(uv, 2, "uv")
+        u0, v0 = self.centre
+        xy = np.column_stack([(uv_[:, 0] - u0) * self.pixel_size, -(uv_[:, 1] - v0) * self.pixel_size_y])
+        return xy[0] if single else xy
+
+
+# --------------------------------------------------------------------------- distortion
+def _radial_terms(xb, yb):
+    r2 = xb * xb + yb * yb
+    r = np.sqrt(r2)
+    return r, r2
+
+
+def distortion_offset(xbar, d: Distortion) -> np.ndarray:
+    """``Delta(xbar)`` of the module docstring, ``xbar = (x - xp, y - yp)`` as ``(N, 2)``.
+
+    >>> distortion_offset([[10.0, 0.0]], Distortion(k1=1e-4))
+    array([[0.1, 0. ]])
+    """
+    xb_, _ = _v.points(xbar, 2, "xbar")
+    x, y = xb_[:, 0], xb_[:, 1]
+    r, r2 = _radial_terms(x, y)
+    radial = d.q2 * r + d.k1 * r2 + d.q4 * r * r2 + d.k2 * r2 * r2 + d.k3 * r2 * r2 * r2
+    f = 1.0 + d.p3 * r2
+    dx = x * radial + f * (d.p1 * (r2 + 2 * x * x) + 2 * d.p2 * x * y)
+    dy = y * radial + f * (2 * d.p1 * x * y + d.p2 * (r2 + 2 * y * y))
+    return np.column_stack([dx, dy])
+
+
+def distortion_offset_jacobian(xbar, d: Distortion) -> tuple[np.ndarray, np.ndarray]:
+    """Derivatives of :func:`distortion_offset`.
+
+    Returns
+    -------
+    D_xbar : (N, 2, 2) -- ``d Delta / d xbar``
+    D_coef : (N, 2, 8) -- ``d Delta / d [k1, k2, k3, p1, p2, p3, q2, q4]``
+    """
+    xb_, _ = _v.points(xbar, 2, "xbar")
+    x, y = xb_[:, 0], xb_[:, 1]
+    r, r2 = _radial_terms(x, y)
+    radial = d.q2 * r + d.k1 * r2 + d.q4 * r * r2 + d.k2 * r2 * r2 + d.k3 * r2**3
+    # d radial / d r2  (q terms through r = sqrt(r2); 0/0 at r = 0 handled: q2 r term has a kink)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dq2 = np.where(r > 0, 0.5 / r, 0.0)
+    drad = d.q2 * dq2 + d.k1 + 1.5 * d.q4 * r + 2 * d.k2 * r2 + 3 * d.k3 * r2 * r2
+    f = 1.0 + d.p3 * r2
+    tx = d.p1 * (r2 + 2 * x * x) + 2 * d.p2 * x * y
+    ty = 2 * d.p1 * x * y + d.p2 * (r2 + 2 * y * y)
+    J = np.empty((len(x), 2, 2))
+    # d r2/dx = 2x, d r2/dy = 2y
+    J[:, 0, 0] = radial + x * drad * 2 * x + d.p3 * 2 * x * tx + f * (6 * d.p1 * x + 2 * d.p2 * y)
+    J[:, 0, 1] = x * drad * 2 * y + d.p3 * 2 * y * tx + f * (2 * d.p1 * y + 2 * d.p2 * x)
+    J[:, 1, 0] = y * drad * 2 * x + d.p3 * 2 * x * ty + f * (2 * d.p1 * y + 2 * d.p2 * x)
+    J[:, 1, 1] = radial + y * drad * 2 * y + d.p3 * 2 * y * ty + f * (2 * d.p1 * x + 6 * d.p2 * y)
+    C = np.zeros((len(x), 2, 8))
+    for j, (a, b) in enumerate(((r2, r2), (r2 * r2, r2 * r2), (r2**3, r2**3))):
+        C[:, 0, j], C[:, 1, j] = x * a, y * b
+    C[:, 0, 3], C[:, 1, 3] = f * (r2 + 2 * x * x), f * 2 * x * y
+    C[:, 0, 4], C[:, 1, 4] = f * 2 * x * y, f * (r2 + 2 * y * y)
+    C[:, 0, 5], C[:, 1, 5] = r2 * tx, r2 * ty
+    C[:, 0, 6], C[:, 1, 6] = x * r, y * r
+    C[:, 0, 7], C[:, 1, 7] = x * r * r2, y * r * r2
+    return J, C
+
+
+def _solve2(A, b):
+    """Solve batched 2x2 systems in closed form."""
+    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    x0 = (A[:, 1, 1] * b[:, 0] - A[:, 0, 1] * b[:, 1]) / det
+    x1 = (-A[:, 1, 0] * b[:, 0] + A[:, 0, 0] * b[:, 1]) / det
+    return np.column_stack([x0, x1])
+
+
+def _newton_inverse(target_bar, d: Distortion, sign: float, *, tol: float, max_iter: int, what: str):
+    """Solve ``z + sign * Delta(z) = target_bar`` for ``z`` (all in principal-point coordinates)."""
+    z = target_bar - sign * distortion_offset(target_bar, d)
+    scale = max(1.0, float(np.max(np.abs(target_bar))) if target_bar.size else 1.0)
+    for _ in range(max_iter):
+        res = z + sign * distortion_offset(z, d) - target_bar
+        if np.max(np.abs(res), initial=0.0) <= tol * scale:
+            return z
+        J, _ = distortion_offset_jacobian(z, d)
+        A = np.eye(2) + sign * J
+        z = z - _solve2(A, res)
+    res = z + sign * distortion_offset(z, d) - target_bar
+    if np.max(np.abs(res), initial=0.0) <= tol * scale * 1e3 and np.all(np.isfinite(z)):
+        return z
+    raise ConvergenceError(
+        f"{what} did not converge in {max_iter} Newton iterations (max residual "
+        f"{np.max(np.abs(res)):.3g}); the distortion is not invertible there -- are the points "
+        "outside the calibrated format, or the coefficients in the wrong units?"
+    )
+
+
+def _xbar(xy, io: InteriorOrientation):
+    xy_, single = _v.points(xy, 2, "xy")
+    return xy_ - np.array([io.xp, io.yp]), single
+
+
+def distort(xy, io: InteriorOrientation, *, tol: float = 1e-12, max_iter: int = 30) -> np.ndarray:
+    """Ideal (distortion-free) image coordinates -> observed ones.
+
+    ``forward`` model: explicit, ``x + Delta(x - xp)``; ``correction`` model: Newton iterations
+    on ``x_obs - Delta(x_obs - xp) = x``.
+
+    >>> io = InteriorOrientation(c=50.0, distortion=Distortion(k1=1e-4))
+    >>> distort([[10.0, 0.0]], io)
+    array([[10.1,  0. ]])
+    """
+    xb, single = _xbar(xy, io)
+    d = io.distortion
+    if d.is_zero:
+        out = xb
+    elif d.model == "forward":
+        out = xb + distortion_offset(xb, d)
+    else:
+        out = _newton_inverse(xb, d, -1.0, tol=tol, max_iter=max_iter, what="distort (correction model)")
+    out = out + np.array([io.xp, io.yp])
+    return out[0] if single else out
+
+
+def undistort(xy, io: InteriorOrientation, *, tol: float = 1e-12, max_iter: int = 30) -> np.ndarray:
+    """Observed image coordinates -> ideal ones (inverse of :func:`distort`).
+
+    ``correction`` model: explicit, ``x - Delta(x - xp)``; ``forward`` model: Newton iterations on
+    ``z + Delta(z - xp) = x`` (Schindler's iterative scheme, eq. 12, with the Jacobian so that it
+    converges quadratically even for strong distortion).
+
+    >>> io = InteriorOrientation(c=50.0, distortion=Distortion(k1=1e-4))
+    >>> np.round(undistort(distort([[10.0, 5.0]], io), io), 12)
+    array([[10.,  5.]])
+    """
+    xb, single = _xbar(xy, io)
+    d = io.distortion
+    if d.is_zero:
+        out = xb
+    elif d.model == "correction":
+        out = xb - distortion_offset(xb, d)
+    else:
+        out = _newton_inverse(xb, d, +1.0, tol=tol, max_iter=max_iter, what="undistort (forward model)")
+    out = out + np.array([io.xp, io.yp])
+    return out[0] if single else out
+
+
+# --------------------------------------------------------------------------- fiducials, RC10
+def fiducial_centre(fiducials) -> np.ndarray:
+    """Centre of the fiducial marks: the intersection of the lines joining opposite marks.
+
+    ``fiducials`` is ``(4, 2)`` ordered so that marks 0-1 and 2-3 are opposite (the RC10
+    certificate order).  For 8 marks pass the 4 corner ones.
+
+    >>> fiducial_centre([[-1, -1], [1, 1], [-1, 1], [1, -1]])
+    array([0., 0.])
+    """
+    F, _ = _v.points(fiducials, 2, "fiducials", allow_single=False)
+    if F.shape[0] != 4:
+        raise ShapeError(f"fiducials must be 4 marks (two opposite pairs), got {F.shape[0]}.")
+    a, b, c, d = F
+    # a + t (b - a) = c + s (d - c)
+    A = np.column_stack([b - a, c - d])
+    if abs(np.linalg.det(A)) < 1e-12 * max(1.0, np.abs(A).max() ** 2):
+        raise ShapeError("the lines joining opposite fiducials are parallel; check the mark order.")
+    t, _ = np.linalg.solve(A, c - a)
+    return a + t * (b - a)
+
+
+def _rc10() -> InteriorOrientation:
+    return InteriorOrientation(
+        c=153.167,
+        xp=0.001,
+        yp=-0.053,
+        distortion=Distortion(
+            k1=2.99778547e-08, k2=-3.15091119e-12, k3=6.05776623e-17,
+            p1=2.76490955e-07, p2=-1.06518601e-06, model="correction",
+        ),
+    )
+
+
+#: The Wild RC10 (no. 2061, lens 15 UAG I no. 6029) calibration certificate of the CE597 slides:
+#: ``c = 153.167 mm``, principal point ``(0.001, -0.053) mm`` in the fiducial system, the radial and
+#: decentering coefficients as certified.  The certificate's ``dist`` enters the collinearity
+#: equations evaluated at the measured coordinates, hence ``model="correction"``.
+RC10_2061 = _rc10()
+
+#: Fiducial marks of the RC10 certificate (ids 01-04, mm, fiducial system).
+RC10_2061_FIDUCIALS = np.array(
+    [[-105.999, -105.978], [105.996, 106.022], [-106.018, 106.021], [105.988, -105.978]]
+)

@@ -1,0 +1,119 @@
+"""The ``photokit`` command line (also ``python -m photokit``).
+
+Sub-commands:
+
+* ``photokit demo`` -- a short end-to-end printout of what the library does so far.
+* ``photokit conventions`` -- the rotation and frame conventions, in one page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+__all__ = ["main", "build_parser"]
+
+
+def _demo(args) -> int:
+    from . import __version__
+    from .camera import (
+        RC10_2061,
+        RC10_2061_FIDUCIALS,
+        Distortion,
+        InteriorOrientation,
+        distortion_offset,
+        fiducial_centre,
+    )
+    from .collinearity import decompose_photogrammetric, photogrammetric_projection_matrix, project, project_jacobians
+    from .rotation import euler_to_matrix, matrix_to_opk, opk_jacobian, opk_to_matrix
+
+    rng = np.random.default_rng(args.seed)
+    out = []
+    p = out.append
+    p(f"photokit {__version__} demo -- chapters 01-02 (rotations, collinearity)\n")
+    w, ph, k = np.deg2rad([2.0, -1.5, 30.0])
+    M = opk_to_matrix(w, ph, k)
+    p("1. Rotation M = M_kappa M_phi M_omega for omega, phi, kappa = 2.0, -1.5, 30.0 deg:")
+    p(np.array2string(M, precision=6, suppress_small=True))
+    p(f"   orthogonality |M^T M - I|max = {np.abs(M.T @ M - np.eye(3)).max():.1e}, det = {np.linalg.det(M):.12f}")
+    back = np.rad2deg(matrix_to_opk(M))
+    p(f"   angles recovered: {np.array2string(back, precision=9)} deg")
+    p("   CRO convention check: |euler_to_matrix(w,p,k) - opk_to_matrix(-w,-p,-k)| = "
+      f"{np.abs(euler_to_matrix(w, ph, k) - opk_to_matrix(-w, -ph, -k)).max():.1e}")
+    J = opk_jacobian(w, ph, k)
+    h = 1e-6
+    a0 = np.array([w, ph, k])
+    fd = np.column_stack(
+        [(opk_to_matrix(*(a0 + h * e)) - opk_to_matrix(*(a0 - h * e))).T.ravel() / (2 * h) for e in np.eye(3)]
+    )
+    p(f"   D vec M (9x3) vs central differences: max diff {np.abs(J - fd).max():.1e}\n")
+
+    p("2. Collinearity: a 1:10 000 photo (RC10, c = 153.167 mm) over 9 ground points")
+    X0 = np.array([500.0, 500.0, 1531.67 + 100.0])
+    X = np.column_stack([rng.uniform(-400, 1400, 9), rng.uniform(-400, 1400, 9), rng.uniform(80, 120, 9)])
+    xy = project(X, M, X0, RC10_2061.c, RC10_2061.xp, RC10_2061.yp, distortion=RC10_2061.distortion)
+    for i in range(min(5, len(X))):
+        p(f"   X = {np.array2string(X[i], precision=1)} m  ->  x, y = {np.array2string(xy[i], precision=4)} mm")
+    centre = np.array2string(fiducial_centre(RC10_2061_FIDUCIALS), precision=4)
+    p(f"   ... fiducial centre from the certificate marks: {centre} mm")
+    Jp = project_jacobians(X, (w, ph, k), X0, 153.167)
+    p(f"   Jacobian blocks: d/d(EO) {Jp.d_eo.shape}, d/dX {Jp.d_X.shape}, d/d(c,xp,yp) {Jp.d_io.shape}\n")
+
+    p("3. Projection matrix P = K R [I | -X0] and its RQ decomposition")
+    io = InteriorOrientation(c=153.167, xp=0.001, yp=-0.053)
+    P = photogrammetric_projection_matrix(M, X0, io.c, io.xp, io.yp)
+    io2, M2, X02 = decompose_photogrammetric(P)
+    p(f"   recovered c, xp, yp = {io2.c:.6f}, {io2.xp:.6f}, {io2.yp:.6f} mm; "
+      f"|M - M'| = {np.abs(M2 - M).max():.1e}; |X0 - X0'| = {np.abs(X02 - X0).max():.1e} m")
+    for r in (50.0, 100.0, 140.0):
+        dr = distortion_offset([[r, 0.0]], Distortion(k1=RC10_2061.distortion.k1, k2=RC10_2061.distortion.k2,
+                                                      k3=RC10_2061.distortion.k3))[0, 0]
+        p(f"   RC10 certified radial distortion at r = {r:5.1f} mm: {1000 * dr:+.2f} um")
+    p("")
+    p("Next rungs (least squares, resection, two views, bundle, CRO-BBA) arrive with their chapters.")
+    print("\n".join(out))
+    return 0
+
+
+_CONVENTIONS = """\
+photokit conventions (radians everywhere; arrays float64, batch-first)
+
+rotation.opk_to_matrix(omega, phi, kappa) = M = M_kappa M_phi M_omega   object -> image (CE597, Wolf)
+  R = M.T = R_omega R_phi R_kappa (image -> object) = scipy Rotation.from_euler("XYZ", [w, p, k])
+rotation.euler_to_matrix(omega, phi, kappa) = R(kappa,e3) R(phi,e2) R(omega,e1)   (CRO paper, active)
+  = scipy Rotation.from_euler("xyz", [w, p, k]) = opk_to_matrix(-w, -p, -k)
+Jacobians: D vec R / D [omega, phi, kappa], 9 x 3, vec stacks columns (Magnus-Neudecker).
+Exterior orientation: M (or R) object -> camera, projection centre X0, t = -R X0, G = [R | t].
+Photogrammetric image frame: mm, x right, y up, image plane z = -c, points in front have W < 0.
+Computer-vision frame: R_cv = diag(1, -1, -1) M, pixels from the top-left pixel centre, v down.
+Distortion: model="forward" (x_obs = x + D(x)) or "correction" (x = x_obs - D(x_obs)); say which.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(prog="photokit", description="photokit: analytical photogrammetry workbench")
+    parser.add_argument("--version", action="version", version=f"photokit {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    d = sub.add_parser("demo", help="short end-to-end printout of what exists")
+    d.add_argument("--seed", type=int, default=7, help="random seed of the synthetic points (default 7)")
+    d.set_defaults(func=_demo)
+    c = sub.add_parser("conventions", help="print the rotation and frame conventions")
+    c.set_defaults(func=lambda a: (print(_CONVENTIONS, end=""), 0)[1])
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # photokit errors are ValueErrors with a useful message
+        print(f"photokit: error: {exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,65 @@
+"""Exceptions and warnings of photokit.
+
+Every error photokit raises for bad input is a subclass of :class:`PhotokitError`, itself a
+:class:`ValueError`, so ``except ValueError`` keeps working in student code.  The message always
+says what is wrong *and* what to do about it.
+
+>>> from photokit.errors import ShapeError, PhotokitError
+>>> issubclass(ShapeError, ValueError) and issubclass(ShapeError, PhotokitError)
+True
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "PhotokitError",
+    "ShapeError",
+    "NonFiniteError",
+    "TooFewPointsError",
+    "DegenerateConfigurationError",
+    "BehindCameraError",
+    "NotARotationError",
+    "DatumDefectError",
+    "ConvergenceError",
+    "GimbalLockWarning",
+]
+
+
+class PhotokitError(ValueError):
+    """Base class of every photokit input or estimation error."""
+
+
+class ShapeError(PhotokitError):
+    """An array has the wrong shape (e.g. points not ``(N, 3)``)."""
+
+
+class NonFiniteError(PhotokitError):
+    """An input holds NaN or infinity."""
+
+
+class TooFewPointsError(PhotokitError):
+    """Fewer observations than the model needs (e.g. < 6 points for a DLT)."""
+
+
+class DegenerateConfigurationError(PhotokitError):
+    """The geometry does not determine the unknowns (coplanar control for a DLT, parallel rays...)."""
+
+
+class BehindCameraError(DegenerateConfigurationError):
+    """A point lies behind the camera or on its principal plane (``W = 0``)."""
+
+
+class NotARotationError(PhotokitError):
+    """A matrix that should be a rotation is not orthonormal with determinant +1."""
+
+
+class DatumDefectError(PhotokitError):
+    """The normal equations are singular because no datum (gauge) was chosen."""
+
+
+class ConvergenceError(PhotokitError):
+    """An iteration diverged or did not reach its tolerance within its iteration cap."""
+
+
+class GimbalLockWarning(UserWarning):
+    """Angle extraction at (or numerically at) the singularity of an Euler-angle sequence."""

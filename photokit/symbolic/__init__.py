@@ -1,0 +1,40 @@
+"""Sympy twins of photokit's models (chapters 02, 07, 08).
+
+Imported only on demand (``import photokit.symbolic``): it imports sympy, ``import photokit``
+does not.  Every function builds the *same* matrix or equation as its numeric twin, so tests and
+chapters can compare the two symbol for symbol.
+
+>>> from photokit.symbolic import opk_matrix, omega, phi, kappa
+>>> opk_matrix(omega, phi, kappa)[2, 0]
+sin(phi)
+"""
+
+from .collinearity import (
+    central_projection_jacobian,
+    collinearity_equations,
+    collinearity_jacobian,
+    lambdify_matrix,
+)
+from .rotation import (
+    M_kappa,
+    M_omega,
+    M_phi,
+    active_rotation,
+    euler_matrix,
+    jacobian_vec,
+    kappa,
+    omega,
+    opk_matrix,
+    opk_table,
+    phi,
+    rodrigues,
+    skew,
+    vec,
+)
+
+__all__ = [
+    "omega", "phi", "kappa", "M_omega", "M_phi", "M_kappa", "opk_matrix", "opk_table",
+    "active_rotation", "euler_matrix", "rodrigues", "skew", "vec", "jacobian_vec",
+    "collinearity_equations", "collinearity_jacobian", "central_projection_jacobian",
+    "lambdify_matrix",
+]

@@ -1,0 +1,77 @@
+"""The package contract: light import, one CLI under two names, documented public names."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import photokit
+
+MODULES = ["rotation", "camera", "collinearity", "errors"]
+
+
+def test_import_does_not_pay_for_sympy_or_matplotlib():
+    code = ("import sys, photokit; heavy = [m for m in ('sympy', 'matplotlib', 'scipy.linalg', 'scipy.spatial') "
+            "if m in sys.modules]; print(','.join(heavy))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "", f"import photokit imported {out}"
+
+
+def test_lazy_subpackages():
+    assert photokit.symbolic.opk_matrix is not None
+    assert "symbolic" in dir(photokit)
+    with pytest.raises(AttributeError):
+        photokit.no_such_thing  # noqa: B018
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_public_names_documented(name):
+    mod = importlib.import_module(f"photokit.{name}")
+    assert mod.__doc__ and len(mod.__doc__) > 200
+    for public in mod.__all__:
+        obj = getattr(mod, public)
+        if inspect.isfunction(obj) or inspect.isclass(obj):
+            assert obj.__doc__, f"photokit.{name}.{public} has no docstring"
+
+
+ISSUE_NAMES = {
+    "rotation": ["rotation_2d", "active_rotation", "passive_rotation", "rodrigues", "axis_angle", "skew",
+                 "opk_to_matrix", "matrix_to_opk", "euler_to_matrix", "matrix_to_euler", "opk_jacobian",
+                 "euler_jacobian", "matrix_to_quaternion", "quaternion_to_matrix", "rotvec_to_matrix",
+                 "matrix_to_rotvec", "to_scipy", "from_scipy", "apr_to_matrix", "matrix_to_apr"],
+    "camera": ["InteriorOrientation", "Distortion", "distort", "undistort", "PixelFrame", "RC10_2061"],
+    "collinearity": ["project", "projection_matrix", "decompose_projection", "central_projection",
+                     "central_projection_jacobian", "project_jacobians", "direct_georeferencing",
+                     "collinearity_residual"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(ISSUE_NAMES))
+def test_names_later_issues_build_on(name):
+    mod = importlib.import_module(f"photokit.{name}")
+    missing = [n for n in ISSUE_NAMES[name] if n not in mod.__all__]
+    assert not missing
+
+
+def test_cli_two_names_same_output():
+    a = subprocess.run([sys.executable, "-m", "photokit", "demo"], capture_output=True, text=True, check=True)
+    exe = Path(sys.executable).with_name("photokit")  # the console script of this environment
+    assert exe.exists(), "the photokit console script is not installed next to this python"
+    b = subprocess.run([str(exe), "demo"], capture_output=True, text=True, check=True)
+    assert a.stdout == b.stdout
+    assert "D vec M (9x3) vs central differences" in a.stdout
+    assert "recovered c, xp, yp = 153.167000" in a.stdout
+
+
+def test_cli_conventions_and_help():
+    from photokit.cli import main
+
+    assert main(["conventions"]) == 0
+    assert main([]) == 2
+    with pytest.raises(SystemExit):
+        main(["--version"])
