@@ -198,7 +198,7 @@ class InteriorOrientation:
         c, s, m = self.c, self.shear, self.scale_diff
         return np.array(
             [
-                [c / sx, -c * s / sx, u0 + self.xp / sx],
+                [c / sx, 0.0 - c * s / sx, u0 + self.xp / sx],
                 [0.0, c * (1.0 + m) / sy, v0 - self.yp / sy],
                 [0.0, 0.0, 1.0],
             ]

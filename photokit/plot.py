@@ -21,6 +21,8 @@ def plot_frame(ax, R, origin, *, length: float = 1.0, labels=("x", "y", "z"),
     """Draw a coordinate frame whose axes, in the plot's frame, are the *columns* of ``R``."""
     R = np.asarray(R, float)
     o = np.asarray(origin, float)
+    ends = o + 1.15 * length * np.vstack([R.T, -R.T])
+    ax.scatter(*ends.T, alpha=0.0)  # invisible: lets the axes autoscale to the frame (quiver does not)
     for i in range(3):
         d = R[:, i] * length
         ax.quiver(*o, *d, color=colors[i], linestyle=linestyle, arrow_length_ratio=0.12)
