@@ -19,9 +19,9 @@ from . import camera, collinearity, errors, rotation
 
 __version__ = "0.1.0"
 
-__all__ = ["camera", "collinearity", "errors", "rotation", "symbolic", "plot", "__version__"]
+__all__ = ["camera", "collinearity", "errors", "rotation", "symbolic", "plot", "grading", "__version__"]
 
-_LAZY = {"symbolic", "plot", "cli"}
+_LAZY = {"symbolic", "plot", "cli", "grading"}
 
 
 def __getattr__(name: str):

@@ -4,6 +4,10 @@ Sub-commands:
 
 * ``photokit demo`` -- a short end-to-end printout of what the library does so far.
 * ``photokit conventions`` -- the rotation and frame conventions, in one page.
+* ``photokit release EXERCISE --out DIR`` -- the student release of an exercise (leak-scanned).
+* ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
+  (a folder of submissions: one folder each and grades.csv).
+* ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
 """
 
 from __future__ import annotations
@@ -92,6 +96,38 @@ Distortion: model="forward" (x_obs = x + D(x)) or "correction" (x = x_obs - D(x_
 """
 
 
+def _release(args) -> int:
+    from .grading.exercise import release
+
+    print(release(args.exercise, args.out))
+    return 0
+
+
+def _grade(args) -> int:
+    from pathlib import Path
+
+    from .grading.grade import grade, grade_folder
+
+    sub = Path(args.submission)
+    if sub.is_dir():
+        results = grade_folder(sub, args.exercise, args.out, jobs=args.jobs)
+        for r in results:
+            print(f"{r.submission.name:40s} {r.score:6g} / {r.max_score:g}  {r.status}  ({r.execution_time:.1f} s)")
+        print(f"grades written to {Path(args.out) / 'grades.csv'}")
+    else:
+        r = grade(sub, args.exercise, args.out)
+        print(f"{sub.name}: {r.score:g} / {r.max_score:g} ({r.status}, {r.execution_time:.1f} s); "
+              f"see {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def _package(args) -> int:
+    from .grading.package import package
+
+    print(f"autograder written to {package(args.exercise, args.out)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -103,6 +139,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=_demo)
     c = sub.add_parser("conventions", help="print the rotation and frame conventions")
     c.set_defaults(func=lambda a: (print(_CONVENTIONS, end=""), 0)[1])
+    r = sub.add_parser("release", help="build the student release of an exercise (leak-scanned)")
+    r.add_argument("exercise", help="exercise folder (with exercise.toml)")
+    r.add_argument("--out", required=True, help="output folder (replaced)")
+    r.set_defaults(func=_release)
+    g = sub.add_parser("grade", help="grade a notebook (or every notebook in a folder): results.json, report.md")
+    g.add_argument("submission", help="a submitted .ipynb, or a folder of them (writes grades.csv)")
+    g.add_argument("--exercise", required=True, help="exercise folder")
+    g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--jobs", type=int, default=1, help="notebooks graded at once in folder mode (default 1)")
+    g.set_defaults(func=_grade)
+    k = sub.add_parser("package", help="build a Gradescope autograder zip")
+    k.add_argument("exercise", help="exercise folder")
+    k.add_argument("--out", required=True, help="zip file (or folder to put <id>_autograder.zip in)")
+    k.set_defaults(func=_package)
     return parser
 
 

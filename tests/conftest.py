@@ -34,3 +34,6 @@ def central_diff(f, x, h=1e-6):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)
+
+# the grader's fixtures: a toy exercise and submissions, graded by the tests, never collected as tests
+collect_ignore_glob = ["grading/toy/*", "grading/toy/tests/*", "grading/submissions/*"]

@@ -1,0 +1,63 @@
+"""Graded exercises: author, release, grade (Gradescope ``results.json``), package, self-check.
+
+Knows nothing about photogrammetry.  The instructor workflow::
+
+    photokit release exercises/ex01_rotations --out release/ex01     # student notebook + public tests
+    photokit grade submissions/ --exercise exercises/ex01_rotations --out graded/   # grades.csv
+    photokit package exercises/ex01_rotations --out ex01_autograder.zip           # for Gradescope
+
+and, inside the student's notebook, ``from photokit.grading import check; check("q1")``.
+
+Tests use the markers ``@pytest.mark.question("q1")``, ``@pytest.mark.points(2)``,
+``@pytest.mark.visibility("after_due_date")`` and ``@pytest.mark.timeout(5)`` and take the
+student's names through the ``sub`` fixture, with the helpers below for messages that help.
+"""
+
+from .checks import GradingFailure, expect_array, expect_close, expect_equal, format_failure
+
+__all__ = ["GradingFailure", "expect_array", "expect_close", "expect_equal", "format_failure", "check", "release",
+           "grade", "grade_folder", "package", "load_exercise"]
+
+
+def check(question=None, **kw):
+    """Self-check of the public tests of ``question`` (see :func:`photokit.grading.selfcheck.check`)."""
+    import inspect
+
+    from .selfcheck import check as _check
+
+    kw.setdefault("namespace", inspect.currentframe().f_back.f_globals)
+    return _check(question, **kw)
+
+
+def release(path, out):
+    from .exercise import release as _release
+
+    return _release(path, out)
+
+
+def grade(submission, exercise, out, **kw):
+    from .grade import grade as _grade
+
+    return _grade(submission, exercise, out, **kw)
+
+
+def grade_folder(folder, exercise, out, **kw):
+    from .grade import grade_folder as _gf
+
+    return _gf(folder, exercise, out, **kw)
+
+
+def package(exercise, out):
+    from .package import package as _package
+
+    return _package(exercise, out)
+
+
+def load_exercise(path):
+    from .exercise import load_exercise as _load
+
+    return _load(path)
+
+
+for _f in (release, grade, grade_folder, package, load_exercise):
+    _f.__doc__ = _f.__doc__ or f"See photokit.grading.{_f.__name__}."

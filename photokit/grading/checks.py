@@ -1,0 +1,126 @@
+"""Checking helpers for exercise tests, and the one formatter of failure messages.
+
+The messages say what was expected and what came, in words a student can act on; they never rely
+on ``repr`` of numpy objects (which changed in NumPy 2).
+
+>>> import numpy as np
+>>> expect_close(np.eye(2), np.eye(2))
+>>> try:
+...     expect_array([[1, 0], [0, 1]], shape=(2, 2))
+... except GradingFailure as e:
+...     print(e)
+result should be a numpy array, got list; convert it with np.asarray(...) before returning
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["GradingFailure", "expect_array", "expect_close", "expect_equal", "format_failure"]
+
+
+class GradingFailure(AssertionError):
+    """A test's verdict with a message meant for the student."""
+
+
+def _kind(value) -> str:
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {tuple(value.shape)} and dtype {value.dtype}"
+    if value is None:
+        return "None (did the function forget to return?)"
+    return type(value).__name__
+
+
+def expect_array(value, *, shape=None, dtype=None, finite: bool = False, name: str = "result") -> np.ndarray:
+    """Check that ``value`` is a numpy array with the given shape/dtype kind and (optionally) finite.
+
+    ``shape`` may contain ``None`` for "any length"; ``dtype`` is a numpy dtype or kind such as
+    ``float`` (any floating type) or ``np.integer``.  Returns the array.
+    """
+    if not isinstance(value, np.ndarray):
+        if isinstance(value, list | tuple):
+            raise GradingFailure(
+                f"{name} should be a numpy array, got {type(value).__name__}; convert it with np.asarray(...) "
+                "before returning"
+            )
+        raise GradingFailure(f"{name} should be a numpy array, got {_kind(value)}")
+    if shape is not None:
+        shape = tuple(shape)
+        ok = value.ndim == len(shape) and all(s is None or s == v for s, v in zip(shape, value.shape, strict=True))
+        if not ok:
+            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + (",)" if len(shape) == 1 else ")")
+            raise GradingFailure(f"{name} should have shape {want}, got shape {tuple(value.shape)}")
+    if dtype is not None:
+        kind = np.floating if dtype is float else (np.integer if dtype is int else dtype)
+        if not np.issubdtype(value.dtype, kind):
+            want = kind.__name__ if isinstance(kind, type) else np.dtype(kind).name
+            raise GradingFailure(f"{name} should have a {want} dtype, got {value.dtype}")
+    if finite:
+        if not np.issubdtype(value.dtype, np.number):
+            raise GradingFailure(f"{name} should hold numbers, got dtype {value.dtype}")
+        bad = ~np.isfinite(value)
+        if np.any(bad):
+            idx = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise GradingFailure(
+                f"{name} holds {int(bad.sum())} NaN/inf value(s), the first at index {idx}; "
+                "look for a division by zero or an uninitialised array"
+            )
+    return value
+
+
+def expect_close(actual, expected, *, rtol: float = 1e-7, atol: float = 1e-9, name: str = "result") -> None:
+    """Check ``|actual - expected| <= atol + rtol |expected|`` element-wise, with a useful message."""
+    expected = np.asarray(expected, dtype=float)
+    if np.isscalar(actual) or isinstance(actual, int | float | np.number):
+        actual_arr = np.asarray(actual, dtype=float)
+    elif isinstance(actual, np.ndarray):
+        actual_arr = actual
+    elif isinstance(actual, list | tuple):
+        raise GradingFailure(
+            f"{name} should be a numpy array, got {type(actual).__name__}; convert it with np.asarray(...)"
+        )
+    else:
+        raise GradingFailure(f"{name} should be a number or an array, got {_kind(actual)}")
+    if actual_arr.shape != expected.shape:
+        raise GradingFailure(f"{name} should have shape {tuple(expected.shape)}, got shape {tuple(actual_arr.shape)}")
+    try:
+        actual_f = actual_arr.astype(float)
+    except (TypeError, ValueError):
+        raise GradingFailure(f"{name} should hold numbers, got dtype {actual_arr.dtype}") from None
+    if not np.all(np.isfinite(actual_f)):
+        raise GradingFailure(f"{name} holds NaN/inf values where finite numbers were expected")
+    err = np.abs(actual_f - expected)
+    tol = atol + rtol * np.abs(expected)
+    if np.any(err > tol):
+        k = np.unravel_index(int(np.argmax(err - tol)), err.shape) if err.ndim else ()
+        where = f" at index {tuple(int(i) for i in k)}" if err.ndim else ""
+        n_bad = int(np.sum(err > tol))
+        raise GradingFailure(
+            f"{name} is not close enough to the expected value{where}: expected {float(expected[k]):.10g}, "
+            f"got {float(actual_f[k]):.10g} (difference {float(err[k]):.3g}, tolerance {float(tol[k]):.3g}; "
+            f"{n_bad} of {err.size} element(s) off)"
+        )
+
+
+def expect_equal(actual, expected, *, name: str = "result") -> None:
+    """Exact equality for non-numeric results (strings, integers, tuples of them)."""
+    if actual != expected:
+        raise GradingFailure(f"{name} should be {expected!r}, got {actual!r}")
+
+
+def format_failure(exc: BaseException) -> str:
+    """The single message format used by the grader and by the student self-check."""
+    if isinstance(exc, GradingFailure):
+        return str(exc)
+    if isinstance(exc, NotImplementedError):
+        return "not implemented yet (the function still raises NotImplementedError)"
+    name = type(exc).__name__
+    if name == "Failed" and "Timeout" in str(exc):  # pytest-timeout
+        return "took longer than its time limit and was stopped (an infinite loop, or a very slow method?)"
+    if name == "TestTimeout":
+        return str(exc)
+    if isinstance(exc, AssertionError):
+        msg = str(exc).strip()
+        return f"check failed: {msg}" if msg else "check failed"
+    msg = str(exc).strip()
+    return f"{name} raised: {msg}" if msg else f"{name} raised"

@@ -1,0 +1,283 @@
+"""Exercise sets: the metadata file, the instructor source, the student release and the leak scan.
+
+An exercise set is a folder::
+
+    ex01_rotations/
+      exercise.toml            id, title, chapter, source, files to ship, time limits, question titles
+      ex01_rotations.py        instructor source: a jupytext percent notebook with nbgrader markers
+      tests/test_public.py     shipped with the release; the student's self-check runs these
+      tests/test_hidden.py     never shipped
+      data/...                 optional, shipped when listed in ``ship``
+
+Markers (nbgrader's): ``### BEGIN SOLUTION`` / ``### END SOLUTION`` (replaced in the release by
+``# YOUR CODE HERE`` and ``raise NotImplementedError()``), ``### BEGIN HIDDEN TESTS`` /
+``### END HIDDEN TESTS`` (removed), and cells tagged ``instructor`` (removed).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import re
+import shutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["ExerciseError", "LeakError", "Limits", "Exercise", "load_exercise", "student_notebook",
+           "release", "significant_lines", "ReleaseResult"]
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+BEGIN_SOLUTION = re.compile(r"^(\s*)###\s*BEGIN SOLUTION\s*$")
+END_SOLUTION = re.compile(r"^\s*###\s*END SOLUTION\s*$")
+BEGIN_HIDDEN = re.compile(r"^\s*###\s*BEGIN HIDDEN TESTS\s*$")
+END_HIDDEN = re.compile(r"^\s*###\s*END HIDDEN TESTS\s*$")
+MARKER_TEXTS = ("BEGIN SOLUTION", "END SOLUTION", "BEGIN HIDDEN TESTS", "END HIDDEN TESTS")
+STUB = "{indent}# YOUR CODE HERE\n{indent}raise NotImplementedError()"
+_BOILERPLATE = {"raise NotImplementedError()", "# YOUR CODE HERE", "if __name__ == \"__main__\":"}
+
+
+class ExerciseError(ValueError):
+    """An exercise folder or source that cannot be used as it is (the message says how to fix it)."""
+
+
+class LeakError(ExerciseError):
+    """The release would contain a solution, a hidden test or a marker."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Time limits in seconds: the whole grading run (hard, wall clock), one notebook cell, one test."""
+
+    total: float = 60.0
+    cell: float = 10.0
+    test: float = 10.0
+
+
+@dataclass(frozen=True)
+class Exercise:
+    dir: Path
+    id: str
+    title: str
+    source: Path
+    notebook_name: str
+    chapter: str = ""
+    ship: tuple[str, ...] = ()
+    limits: Limits = field(default_factory=Limits)
+    questions: dict = field(default_factory=dict)
+
+    @property
+    def tests_dir(self) -> Path:
+        return self.dir / "tests"
+
+    @property
+    def public_tests(self) -> Path:
+        return self.tests_dir / "test_public.py"
+
+    @property
+    def hidden_tests(self) -> Path:
+        return self.tests_dir / "test_hidden.py"
+
+
+def load_exercise(path) -> Exercise:
+    """Read ``exercise.toml`` of an exercise folder and check that the files it names exist."""
+    d = Path(path).resolve()
+    meta_path = d / "exercise.toml"
+    if not meta_path.is_file():
+        raise ExerciseError(f"{d} is not an exercise folder: it has no exercise.toml")
+    try:
+        meta = tomllib.loads(meta_path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ExerciseError(f"{meta_path}: not valid TOML ({e})") from None
+    for key in ("id", "title"):
+        if not isinstance(meta.get(key), str) or not meta[key]:
+            raise ExerciseError(f"{meta_path}: '{key}' (a non-empty string) is required")
+    source = d / meta.get("source", f"{meta['id']}.py")
+    if not source.is_file():
+        raise ExerciseError(f"{meta_path}: the instructor source {source.name} does not exist")
+    lim = meta.get("limits", {})
+    try:
+        limits = Limits(**{k: float(v) for k, v in lim.items()})
+    except TypeError as e:
+        raise ExerciseError(f"{meta_path}: [limits] accepts total, cell and test (seconds): {e}") from None
+    if min(limits.total, limits.cell, limits.test) <= 0:
+        raise ExerciseError(f"{meta_path}: time limits must be positive")
+    ex = Exercise(dir=d, id=meta["id"], title=meta["title"], source=source,
+                  notebook_name=meta.get("notebook", f"{meta['id']}.ipynb"), chapter=meta.get("chapter", ""),
+                  ship=tuple(meta.get("ship", [])), limits=limits, questions=dict(meta.get("questions", {})))
+    if not ex.public_tests.is_file():
+        raise ExerciseError(f"{d}: tests/test_public.py is missing (the self-check needs it)")
+    return ex
+
+
+def significant_lines(text: str) -> set[str]:
+    """The lines of ``text`` that would give something away: stripped, at least 12 characters, not
+    comments, imports, decorators or boilerplate."""
+    out = set()
+    for raw in text.splitlines():
+        s = " ".join(raw.split())
+        if len(s) < 12 or s.startswith(("#", "import ", "from ", "@", '"""', "'''")) or s in _BOILERPLATE:
+            continue
+        out.add(s)
+    return out
+
+
+def _split_source(src: str, where: str):
+    """Return (student_source, solution_text, hidden_text) of one cell."""
+    out, sol, hid = [], [], []
+    mode = None
+    for n, line in enumerate(src.splitlines(), start=1):
+        m = BEGIN_SOLUTION.match(line)
+        if m:
+            if mode:
+                raise ExerciseError(f"{where}, line {n}: BEGIN SOLUTION inside another marked region")
+            mode, indent = "solution", m.group(1)
+            out.append(STUB.format(indent=indent))
+            continue
+        if END_SOLUTION.match(line):
+            if mode != "solution":
+                raise ExerciseError(f"{where}, line {n}: END SOLUTION without BEGIN SOLUTION")
+            mode = None
+            continue
+        if BEGIN_HIDDEN.match(line):
+            if mode:
+                raise ExerciseError(f"{where}, line {n}: BEGIN HIDDEN TESTS inside another marked region")
+            mode = "hidden"
+            continue
+        if END_HIDDEN.match(line):
+            if mode != "hidden":
+                raise ExerciseError(f"{where}, line {n}: END HIDDEN TESTS without BEGIN HIDDEN TESTS")
+            mode = None
+            continue
+        (sol if mode == "solution" else hid if mode == "hidden" else out).append(line)
+    if mode:
+        end = "SOLUTION" if mode == "solution" else "HIDDEN TESTS"
+        raise ExerciseError(f"{where}: {mode} region is not closed (add ### END {end})")
+    return "\n".join(out), "\n".join(sol), "\n".join(hid)
+
+
+def student_notebook(ex: Exercise):
+    """Build the student notebook from the instructor source.
+
+    Returns ``(notebook, secrets)`` where ``secrets`` is the text of every solution region, hidden
+    test region and instructor cell (what must not be released).
+    """
+    import jupytext
+    import nbformat
+
+    nb = jupytext.read(ex.source)
+    cells, secrets = [], []
+    for i, cell in enumerate(nb.cells, start=1):
+        tags = set(cell.metadata.get("tags", []))
+        if "instructor" in tags:
+            secrets.append(cell.source)
+            continue
+        if cell.cell_type == "code":
+            src, sol, hid = _split_source(cell.source, f"{ex.source.name}, cell {i}")
+            secrets += [sol, hid]
+            new = nbformat.v4.new_code_cell(src)
+        elif cell.cell_type == "markdown":
+            if any(m in cell.source for m in MARKER_TEXTS):
+                raise ExerciseError(f"{ex.source.name}, cell {i}: markers belong in code cells, not markdown")
+            new = nbformat.v4.new_markdown_cell(cell.source)
+        else:
+            new = nbformat.v4.new_raw_cell(cell.source)
+        new.metadata = {k: v for k, v in cell.metadata.items() if k == "tags" and v}
+        cells.append(new)
+    out = nbformat.v4.new_notebook(cells=cells)
+    out.metadata = {
+        "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
+        "language_info": {"name": "python"},
+        "photokit": {"exercise": ex.id, "title": ex.title},
+    }
+    nbformat.validate(out)
+    return out, "\n".join(s for s in secrets if s)
+
+
+@dataclass(frozen=True)
+class ReleaseResult:
+    out: Path
+    files: tuple[Path, ...]
+
+    def __str__(self):
+        return f"released {len(self.files)} file(s) to {self.out}: " + ", ".join(str(f.relative_to(self.out))
+                                                                              for f in self.files)
+
+
+def _shipped_files(ex: Exercise) -> list[Path]:
+    files = []
+    for pattern in ex.ship:
+        matches = sorted(p for p in ex.dir.glob(pattern) if p.is_file())
+        if not matches:
+            raise ExerciseError(f"{ex.dir / 'exercise.toml'}: ship pattern {pattern!r} matches no file")
+        for p in matches:
+            rel = p.relative_to(ex.dir).as_posix()
+            if fnmatch.fnmatch(rel, "tests/test_hidden*") or p.resolve() == ex.source.resolve():
+                raise ExerciseError(f"ship pattern {pattern!r} would release {rel}, which is instructor-only")
+            files.append(p)
+    return files
+
+
+def _released_text(path: Path) -> str:
+    if path.suffix == ".ipynb":
+        import nbformat
+
+        nb = nbformat.read(path, as_version=4)
+        return "\n".join(c.source for c in nb.cells) + "\n" + str(nb.metadata)
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        return ""
+
+
+def leak_scan(ex: Exercise, files, secrets: str) -> list[str]:
+    """Every marker, solution line or hidden-test line found in ``files`` (empty list: clean)."""
+    public = ex.public_tests.read_text(encoding="utf-8")
+    hidden_text = ex.hidden_tests.read_text(encoding="utf-8") if ex.hidden_tests.is_file() else ""
+    forbidden = significant_lines(secrets) | (significant_lines(hidden_text) - significant_lines(public))
+    leaks = []
+    for f in files:
+        text = _released_text(f)
+        norm = "\n".join(" ".join(ln.split()) for ln in text.splitlines())
+        for m in MARKER_TEXTS:
+            if m in text:
+                leaks.append(f"{f.name}: contains the marker '{m}'")
+        for line in sorted(forbidden):
+            if line in norm:
+                leaks.append(f"{f.name}: contains the instructor-only line `{line}`")
+    return leaks
+
+
+def release(path, out) -> ReleaseResult:
+    """Build the student release of an exercise into ``out`` and leak-scan it.
+
+    Writes ``out/<notebook>``, ``out/tests/test_public.py`` and the allow-listed files; raises
+    :class:`LeakError` (and removes the output) if anything instructor-only would be released.
+    """
+    import nbformat
+
+    ex = load_exercise(path)
+    out = Path(out).resolve()
+    if out == ex.dir or out in ex.dir.parents:
+        raise ExerciseError(f"--out {out} would overwrite the exercise source folder; choose another folder")
+    nb, secrets = student_notebook(ex)
+    if out.exists():
+        shutil.rmtree(out)
+    (out / "tests").mkdir(parents=True)
+    written = [out / ex.notebook_name]
+    nbformat.write(nb, written[0])
+    shutil.copy2(ex.public_tests, out / "tests" / "test_public.py")
+    written.append(out / "tests" / "test_public.py")
+    for p in _shipped_files(ex):
+        dest = out / p.relative_to(ex.dir)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(p, dest)
+        written.append(dest)
+    leaks = leak_scan(ex, written, secrets)
+    if leaks:
+        shutil.rmtree(out)
+        raise LeakError("the release was not written, it would leak:\n  " + "\n  ".join(leaks))
+    return ReleaseResult(out=out, files=tuple(written))

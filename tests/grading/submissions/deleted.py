@@ -1,0 +1,13 @@
+# %%
+import json
+
+import numpy as np
+
+# %%
+def square(x):
+    return np.asarray(x, dtype=float) ** 2
+
+# %%
+def loaded_total():
+    with open("data/values.json", encoding="utf-8") as f:
+        return float(sum(json.load(f)))
