@@ -7,7 +7,7 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.photokit-installed
 export MPLBACKEND = Agg
 
-.PHONY: setup test demo lab lint bench clean
+.PHONY: setup test demo lab lint bench clean release
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,8 +33,12 @@ lab: setup
 		> $(VENV)/share/jupyter/lab/settings/overrides.json
 	$(VENV)/bin/jupyter lab --notebook-dir=chapters
 
+# the student release of every exercise set, into release/ (ignored by git)
+release: setup
+	@for d in exercises/ex*/; do $(VENV)/bin/photokit release $$d --out release/$$(basename $$d) || exit 1; done
+
 bench: setup
 	$(PY) benchmarks/rotation_projection.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build *.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build *.egg-info release

@@ -12,7 +12,7 @@ import pytest
 
 import photokit
 
-MODULES = ["rotation", "camera", "collinearity", "errors"]
+MODULES = ["rotation", "camera", "collinearity", "errors", "grading"]
 
 
 def test_import_does_not_pay_for_sympy_or_matplotlib():

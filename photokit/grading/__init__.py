@@ -30,34 +30,36 @@ def check(question=None, **kw):
 
 
 def release(path, out):
+    """Build the student release of the exercise folder ``path`` into ``out`` (leak-scanned)."""
     from .exercise import release as _release
 
     return _release(path, out)
 
 
 def grade(submission, exercise, out, **kw):
+    """Grade one notebook against an exercise; writes ``out/results.json`` and ``out/report.md``."""
     from .grade import grade as _grade
 
     return _grade(submission, exercise, out, **kw)
 
 
 def grade_folder(folder, exercise, out, **kw):
+    """Grade every notebook under ``folder``; one output folder each and ``out/grades.csv``."""
     from .grade import grade_folder as _gf
 
     return _gf(folder, exercise, out, **kw)
 
 
 def package(exercise, out):
+    """Write a Gradescope autograder zip for an exercise."""
     from .package import package as _package
 
     return _package(exercise, out)
 
 
 def load_exercise(path):
+    """Read and check an exercise folder's ``exercise.toml``."""
     from .exercise import load_exercise as _load
 
     return _load(path)
 
-
-for _f in (release, grade, grade_folder, package, load_exercise):
-    _f.__doc__ = _f.__doc__ or f"See photokit.grading.{_f.__name__}."

@@ -113,11 +113,27 @@ def load_exercise(path) -> Exercise:
     return ex
 
 
-def significant_lines(text: str) -> set[str]:
-    """The lines of ``text`` that would give something away: stripped, at least 12 characters, not
-    comments, imports, decorators or boilerplate."""
-    out = set()
+def _logical_lines(text: str) -> list[str]:
+    """Physical lines joined while brackets are open (a statement split over lines is one line)."""
+    out, buf, depth = [], [], 0
     for raw in text.splitlines():
+        code = raw.split("#", 1)[0] if "'" not in raw and '"' not in raw else raw
+        buf.append(raw.strip())
+        depth += sum(code.count(ch) for ch in "([{") - sum(code.count(ch) for ch in ")]}")
+        if depth <= 0:
+            out.append(" ".join(buf))
+            buf, depth = [], 0
+    if buf:
+        out.append(" ".join(buf))
+    return out
+
+
+def significant_lines(text: str, *, logical: bool = False) -> set[str]:
+    """The lines of ``text`` that would give something away: whitespace-normalised, at least 12
+    characters, not comments, imports, decorators or boilerplate.  With ``logical=True``, statements
+    continued over several lines count as one line."""
+    out = set()
+    for raw in _logical_lines(text) if logical else text.splitlines():
         s = " ".join(raw.split())
         if len(s) < 12 or s.startswith(("#", "import ", "from ", "@", '"""', "'''")) or s in _BOILERPLATE:
             continue
@@ -234,19 +250,24 @@ def _released_text(path: Path) -> str:
 
 
 def leak_scan(ex: Exercise, files, secrets: str) -> list[str]:
-    """Every marker, solution line or hidden-test line found in ``files`` (empty list: clean)."""
+    """Every marker, solution line or hidden-test line found in ``files`` (empty list: clean).
+
+    Statements are compared whole (continuation lines joined) and with all white space collapsed,
+    so a solution re-wrapped over other lines is still found.
+    """
     public = ex.public_tests.read_text(encoding="utf-8")
     hidden_text = ex.hidden_tests.read_text(encoding="utf-8") if ex.hidden_tests.is_file() else ""
-    forbidden = significant_lines(secrets) | (significant_lines(hidden_text) - significant_lines(public))
+    forbidden = significant_lines(secrets, logical=True) | (
+        significant_lines(hidden_text, logical=True) - significant_lines(public, logical=True))
     leaks = []
     for f in files:
         text = _released_text(f)
-        norm = "\n".join(" ".join(ln.split()) for ln in text.splitlines())
+        flat = " ".join(text.split())
         for m in MARKER_TEXTS:
             if m in text:
                 leaks.append(f"{f.name}: contains the marker '{m}'")
         for line in sorted(forbidden):
-            if line in norm:
+            if line in flat:
                 leaks.append(f"{f.name}: contains the instructor-only line `{line}`")
     return leaks
 
