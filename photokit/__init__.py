@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import importlib
 
-from . import camera, collinearity, errors, rotation
+from . import camera, collinearity, errors, lsq, rotation
 
 __version__ = "0.1.0"
 
-__all__ = ["camera", "collinearity", "errors", "rotation", "symbolic", "plot", "grading", "__version__"]
+__all__ = ["camera", "collinearity", "errors", "lsq", "rotation", "datasets", "symbolic", "plot", "grading",
+           "__version__"]
 
-_LAZY = {"symbolic", "plot", "cli", "grading"}
+_LAZY = {"symbolic", "plot", "cli", "grading", "datasets"}
 
 
 def __getattr__(name: str):

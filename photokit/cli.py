@@ -36,7 +36,7 @@ def _demo(args) -> int:
     rng = np.random.default_rng(args.seed)
     out = []
     p = out.append
-    p(f"photokit {__version__} demo -- chapters 01-02 (rotations, collinearity)\n")
+    p(f"photokit {__version__} demo -- chapters 01-03 (rotations, collinearity, least squares)\n")
     w, ph, k = np.deg2rad([2.0, -1.5, 30.0])
     M = opk_to_matrix(w, ph, k)
     p("1. Rotation M = M_kappa M_phi M_omega for omega, phi, kappa = 2.0, -1.5, 30.0 deg:")
@@ -76,7 +76,21 @@ def _demo(args) -> int:
                                                       k3=RC10_2061.distortion.k3))[0, 0]
         p(f"   RC10 certified radial distortion at r = {r:5.1f} mm: {1000 * dr:+.2f} um")
     p("")
-    p("Next rungs (least squares, resection, two views, bundle, CRO-BBA) arrive with their chapters.")
+    from . import lsq
+    from .datasets import load_json
+
+    p("4. Least squares: NIST StRD Longley (condition of A ~ 5e9) by equilibrated QR")
+    L = load_json("nist_strd_lls_norris_longley")["longley"]["data"]
+    A = np.column_stack([np.ones(len(L["y"]))] + [L[f"x{i}"] for i in range(1, 7)])
+    res = lsq.adjust_linear(A, np.array(L["y"], float))
+    p(f"   b0 = {res.x[0]:.10f}, b6 = {res.x[6]:.10f}; sigma0 = {res.sigma0:.10f} (r = {res.redundancy})")
+    t = np.linspace(0, 10, 30)
+    At = np.column_stack([np.ones_like(t), t])
+    yt = 2 + 0.5 * t + 0.01 * rng.normal(size=t.size)
+    yt[7] += 0.1
+    s = lsq.data_snooping(lsq.adjust_linear(At, yt, sigma0_prior=0.01))
+    p(f"   a planted 10-sigma blunder: {s}\n")
+    p("Next rungs (resection, two views, bundle, CRO-BBA) arrive with their chapters.")
     print("\n".join(out))
     return 0
 

@@ -12,11 +12,12 @@ import pytest
 
 import photokit
 
-MODULES = ["rotation", "camera", "collinearity", "errors", "grading"]
+MODULES = ["rotation", "camera", "collinearity", "errors", "lsq", "grading"]
 
 
 def test_import_does_not_pay_for_sympy_or_matplotlib():
-    code = ("import sys, photokit; heavy = [m for m in ('sympy', 'matplotlib', 'scipy.linalg', 'scipy.spatial') "
+    code = ("import sys, photokit; heavy = [m for m in ('sympy', 'matplotlib', 'scipy.linalg', 'scipy.spatial', "
+            "'scipy.stats') "
             "if m in sys.modules]; print(','.join(heavy))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "", f"import photokit imported {out}"
@@ -45,6 +46,8 @@ ISSUE_NAMES = {
                  "euler_jacobian", "matrix_to_quaternion", "quaternion_to_matrix", "rotvec_to_matrix",
                  "matrix_to_rotvec", "to_scipy", "from_scipy", "apr_to_matrix", "matrix_to_apr"],
     "camera": ["InteriorOrientation", "Distortion", "distort", "undistort", "PixelFrame", "RC10_2061"],
+    "lsq": ["adjust_linear", "adjust_nonlinear", "global_test", "data_snooping", "snoop", "adjust_robust",
+            "error_ellipse", "confidence_intervals", "similarity_2d", "affine_2d"],
     "collinearity": ["project", "projection_matrix", "decompose_projection", "central_projection",
                      "central_projection_jacobian", "project_jacobians", "direct_georeferencing",
                      "collinearity_residual"],

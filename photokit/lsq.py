@@ -1,0 +1,835 @@
+r"""Least-squares adjustment with real statistics (chapter 03) -- the one engine of photokit.
+
+The Gauss-Markov model (CE597):
+
+.. math:: y = A x + e,\qquad e \sim (0, \sigma_0^2 P^{-1}),
+
+.. math:: \hat x = (A^\top P A)^{-1} A^\top P y,\quad \tilde e = y - A\hat x,\quad
+          \hat\sigma_0^2 = \frac{\tilde e^\top P \tilde e}{n - u},\quad
+          D\{\hat x\} = \hat\sigma_0^2 (A^\top P A)^{-1}.
+
+Numerics: the system is whitened (``W^T W = P``), its columns equilibrated, and solved by a QR
+decomposition -- the normal matrix ``A^T P A`` is never formed or inverted, so a badly conditioned
+problem (NIST's Longley) keeps the digits the normal equations would lose.  A rank-deficient ``A``
+is reported with the combination of unknowns that is not determined.
+
+Residuals follow the slides: ``residuals = y - A x`` (observed minus computed).
+
+Nonlinear models ``y = f(x) + e`` are linearised at the current estimate (Taylor, CE597) and
+iterated by Gauss-Newton, Gauss-Newton with an Armijo line search, or Levenberg-Marquardt; the
+stopping rules and the reason for stopping are reported, and divergence raises
+:class:`~photokit.errors.ConvergenceError`.
+
+Statistics: the global (chi-square) test of the variance factor, redundancy numbers, Baarda's data
+snooping with the minimal detectable bias (internal reliability) and its effect on the unknowns
+(external reliability), confidence intervals and error ellipses, and robust estimation by
+iteratively reweighted least squares (Huber, Cauchy).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as _v
+from .errors import ConvergenceError, DegenerateConfigurationError, ShapeError, TooFewPointsError
+
+__all__ = [
+    "Adjustment",
+    "adjust_linear",
+    "adjust_nonlinear",
+    "GlobalTest",
+    "global_test",
+    "Snooping",
+    "data_snooping",
+    "snoop",
+    "RobustResult",
+    "adjust_robust",
+    "robust_weights",
+    "confidence_intervals",
+    "Ellipse",
+    "error_ellipse",
+    "Transform2D",
+    "similarity_2d",
+    "affine_2d",
+    "numeric_jacobian",
+]
+
+
+# ----------------------------------------------------------------------------- result
+@dataclass(frozen=True, eq=False)
+class Adjustment:
+    """The result of an adjustment (linear, or nonlinear at its solution).
+
+    Attributes
+    ----------
+    x : (u,) estimate
+    residuals : (n,) ``y - A x`` (linear) or ``y - f(x)`` (nonlinear)
+    sigma0 : a posteriori root of the reference variance, ``sqrt(v'Pv / r)`` (``nan`` if ``r = 0``)
+    sigma0_prior : the a priori ``sigma0`` the weights refer to
+    redundancy : ``r = n - u``
+    cov : (u, u) ``sigma0^2 Qxx`` (a posteriori; ``None`` if ``r = 0``)
+    Qxx : (u, u) cofactor matrix of the unknowns ``(A'PA)^-1``
+    redundancy_numbers : (n,) ``r_i = (Qvv P)_ii``, summing to ``r``
+    qvv_diag : (n,) diagonal of the cofactor matrix of the residuals ``Qvv = P^-1 - A Qxx A'``
+    A, y, P : the (final, linearised) design matrix, observations (``A x + residuals``) and weights
+        (``(n,)`` for uncorrelated observations, ``(n, n)`` otherwise)
+    condition : condition number of the (whitened, equilibrated) design matrix
+    iterations, converged, message, history : for nonlinear adjustments
+    names : optional names of the unknowns for the printout
+    """
+
+    x: np.ndarray
+    residuals: np.ndarray
+    sigma0: float
+    sigma0_prior: float
+    redundancy: int
+    cov: np.ndarray | None
+    Qxx: np.ndarray
+    redundancy_numbers: np.ndarray
+    qvv_diag: np.ndarray
+    A: np.ndarray
+    y: np.ndarray
+    P: np.ndarray
+    condition: float
+    iterations: int = 0
+    converged: bool = True
+    message: str = "linear model: solved directly"
+    history: tuple = ()
+    names: tuple = ()
+    method: str = "linear"
+
+    @property
+    def n(self) -> int:
+        return len(self.residuals)
+
+    @property
+    def u(self) -> int:
+        return len(self.x)
+
+    @property
+    def vtpv(self) -> float:
+        """``v' P v``, the weighted sum of squared residuals."""
+        v = self.residuals
+        return float(v @ (self.P * v) if self.P.ndim == 1 else v @ self.P @ v)
+
+    @property
+    def std(self) -> np.ndarray | None:
+        """Standard deviations of the unknowns (a posteriori)."""
+        return None if self.cov is None else np.sqrt(np.diag(self.cov))
+
+    @property
+    def Qvv_P(self) -> np.ndarray:
+        """``Qvv P`` (n x n; formed on request)."""
+        Pm = np.diag(self.P) if self.P.ndim == 1 else self.P
+        return np.eye(self.n) - self.A @ self.Qxx @ self.A.T @ Pm
+
+    def correlation(self) -> np.ndarray:
+        """Correlation matrix of the unknowns."""
+        d = np.sqrt(np.diag(self.Qxx))
+        return self.Qxx / np.outer(d, d)
+
+    def __str__(self) -> str:
+        lines = [f"{self.method} adjustment: n = {self.n} observations, u = {self.u} unknowns, "
+                 f"redundancy r = {self.redundancy}"]
+        if self.method != "linear":
+            lines.append(f"  {'converged' if self.converged else 'NOT converged'} after {self.iterations} "
+                         f"iteration(s): {self.message}")
+        s0 = "undefined (r = 0)" if not np.isfinite(self.sigma0) else f"{self.sigma0:.6g}"
+        lines.append(f"  sigma0 = {s0} (a priori {self.sigma0_prior:g}); v'Pv = {self.vtpv:.6g}; "
+                     f"condition = {self.condition:.3g}")
+        std = self.std
+        names = self.names or tuple(f"x{i}" for i in range(self.u))
+        w = max(len(nm) for nm in names)
+        for i, nm in enumerate(names):
+            s = f" +- {std[i]:.6g}" if std is not None else ""
+            lines.append(f"  {nm:>{w}} = {self.x[i]: .10g}{s}")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- core
+def _weights(P, n: int) -> np.ndarray:
+    if P is None:
+        return np.ones(n)
+    P = _v.finite(_v.as_float_array(P, "P"), "P")
+    if P.ndim == 1:
+        if P.shape != (n,):
+            raise ShapeError(f"P (weights) must have shape ({n},) or ({n}, {n}), got {P.shape}.")
+        if np.any(P <= 0):
+            i = int(np.flatnonzero(P <= 0)[0])
+            raise ShapeError(
+                f"weight {i} is {P[i]:g}: weights must be positive (an observation with zero weight should "
+                "be removed, not kept with P = 0)."
+            )
+        return P
+    if P.shape != (n, n):
+        raise ShapeError(f"P (weights) must have shape ({n},) or ({n}, {n}), got {P.shape}.")
+    if not np.allclose(P, P.T, rtol=1e-12, atol=1e-12 * np.abs(P).max()):
+        raise ShapeError("P must be symmetric (it is the inverse of a covariance matrix up to sigma0^2).")
+    return P
+
+
+def _whitener(P: np.ndarray):
+    """Return a function w(M) = W M with W^T W = P."""
+    if P.ndim == 1:
+        s = np.sqrt(P)
+        return lambda M: s[:, None] * M if M.ndim == 2 else s * M
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        raise ShapeError("P is not positive definite: it must be the inverse of a covariance matrix.") from None
+    return lambda M: L.T @ M
+
+
+def _check_design(A, y):
+    A = _v.finite(_v.as_float_array(A, "A"), "A")
+    y = _v.finite(_v.as_float_array(y, "y"), "y")
+    if A.ndim != 2:
+        raise ShapeError(f"A (design matrix) must be 2-D (n, u), got shape {A.shape}.")
+    if y.shape != (A.shape[0],):
+        raise ShapeError(f"y must have shape ({A.shape[0]},) to match A {A.shape}, got {y.shape}.")
+    n, u = A.shape
+    if u == 0:
+        raise ShapeError("A has no columns: there is nothing to estimate.")
+    if n < u:
+        raise TooFewPointsError(f"{n} observations cannot determine {u} unknowns; at least {u} are needed.")
+    return A, y
+
+
+def _qr_solve(Aw: np.ndarray, yw: np.ndarray, names=(), rcond: float | None = None):
+    """Least squares on the whitened system by equilibrated QR.
+
+    Returns ``(x, Qxx, Q, condition)``; raises DegenerateConfigurationError if rank-deficient.
+    """
+    from scipy.linalg import solve_triangular
+
+    n, u = Aw.shape
+    s = np.linalg.norm(Aw, axis=0)
+    if np.any(s == 0):
+        j = int(np.flatnonzero(s == 0)[0])
+        nm = names[j] if names else f"x{j}"
+        raise DegenerateConfigurationError(
+            f"column {j} of A is zero: no observation depends on the unknown {nm}; remove it or add an "
+            "observation of it."
+        )
+    Q, R = np.linalg.qr(Aw / s)
+    sv = np.linalg.svd(R, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    tol = rcond if rcond is not None else max(n, u) * np.finfo(float).eps
+    if not sv[-1] > tol * sv[0]:
+        _, _, Vt = np.linalg.svd(R)
+        v = Vt[-1] / s
+        v = v / np.abs(v).max()
+        big = np.argsort(-np.abs(v))[: min(4, u)]
+        combo = " + ".join(f"{v[j]:+.3g}*{names[j] if names else f'x{j}'}" for j in big if abs(v[j]) > 1e-3)
+        rank = int(np.sum(sv > tol * sv[0]))
+        raise DegenerateConfigurationError(
+            f"A is rank deficient (rank {rank} < {u} unknowns, condition {cond:.3g}): the combination "
+            f"{combo} is not determined by the observations. Fix it with a datum, a constraint, more or "
+            "better-distributed observations, or remove a redundant unknown."
+        )
+    x = solve_triangular(R, Q.T @ yw) / s
+    Rinv = solve_triangular(R, np.eye(u))
+    Qxx = (Rinv @ Rinv.T) / np.outer(s, s)
+    return x, Qxx, Q, cond
+
+
+def _statistics(A, P, Qxx, Q):
+    """Redundancy numbers and diag(Qvv)."""
+    if P.ndim == 1:
+        h = np.sum(Q * Q, axis=1)  # hat-matrix diagonal of the whitened system
+        r_i = 1.0 - h
+        qvv = r_i / P
+    else:
+        AQ = A @ Qxx
+        PA = P @ A
+        r_i = 1.0 - np.sum(AQ * PA, axis=1)
+        qvv = np.diag(np.linalg.inv(P)) - np.sum(AQ * A, axis=1)
+    return np.clip(r_i, 0.0, 1.0), np.maximum(qvv, 0.0)
+
+
+def _assemble(x, A, y, P, Qxx, Q, cond, sigma0_prior, names, **extra) -> Adjustment:
+    n, u = A.shape
+    v = y - A @ x
+    r = n - u
+    vtpv = float(v @ (P * v)) if P.ndim == 1 else float(v @ P @ v)
+    sigma0 = float(np.sqrt(vtpv / r)) if r > 0 else float("nan")
+    cov = sigma0**2 * Qxx if r > 0 else None
+    r_i, qvv = _statistics(A, P, Qxx, Q)
+    return Adjustment(x=x, residuals=v, sigma0=sigma0, sigma0_prior=float(sigma0_prior), redundancy=r, cov=cov,
+                      Qxx=Qxx, redundancy_numbers=r_i, qvv_diag=qvv, A=A, y=y, P=P, condition=cond,
+                      names=tuple(names), **extra)
+
+
+def adjust_linear(A, y, P=None, *, sigma0_prior: float = 1.0, names=()) -> Adjustment:
+    """Least-squares estimate of the Gauss-Markov model ``y = A x + e``, ``e ~ (0, sigma0^2 P^-1)``.
+
+    Parameters
+    ----------
+    A : (n, u) design matrix
+    y : (n,) observations
+    P : None (unit weights), (n,) weights of uncorrelated observations, or (n, n) weight matrix
+    sigma0_prior : a priori sigma0 (the unit the weights refer to), used by the statistical tests
+    names : optional names of the unknowns (printout, error messages)
+
+    Returns
+    -------
+    Adjustment
+
+    Raises
+    ------
+    ShapeError : wrong shapes, non-positive weights, P not positive definite
+    TooFewPointsError : fewer observations than unknowns
+    DegenerateConfigurationError : rank-deficient A (the message names the undetermined combination)
+
+    >>> A = np.column_stack([np.ones(4), [0.0, 1, 2, 3]])
+    >>> res = adjust_linear(A, [1.0, 3.1, 4.9, 7.0])
+    >>> np.round(res.x, 4), res.redundancy
+    (array([1.03, 1.98]), 2)
+    """
+    A, y = _check_design(A, y)
+    P = _weights(P, len(y))
+    w = _whitener(P)
+    x, Qxx, Q, cond = _qr_solve(w(A), w(y), names)
+    return _assemble(x, A, y, P, Qxx, Q, cond, sigma0_prior, names)
+
+
+# ----------------------------------------------------------------------------- nonlinear
+def numeric_jacobian(fun: Callable, x, *, step=None) -> np.ndarray:
+    """Central finite-difference Jacobian ``d fun / d x`` (n, u); step ``eps^(1/3) max(1, |x_j|)``."""
+    x = np.asarray(x, dtype=float)
+    h = np.cbrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x)) if step is None else np.broadcast_to(step, x.shape)
+    cols = []
+    for j in range(x.size):
+        e = np.zeros_like(x)
+        e[j] = h[j]
+        cols.append((np.asarray(fun(x + e), float) - np.asarray(fun(x - e), float)) / (2 * h[j]))
+    return np.column_stack(cols)
+
+
+def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = None, method: str = "lm",
+                     xtol: float = 1e-10, ftol: float = 1e-14, gtol: float = 1e-12, max_iter: int = 100,
+                     sigma0_prior: float = 1.0, names=(), damping: str = "marquardt", lambda0: float = 1e-3,
+                     on_failure: str = "raise") -> Adjustment:
+    """Nonlinear least squares ``y = fun(x) + e`` by Gauss-Newton or Levenberg-Marquardt.
+
+    Each iteration linearises ``fun`` at the current ``x`` (CE597: ``y - f(x0) = A dx + e`` with
+    ``A = df/dx``) and solves the weighted linear problem by QR.
+
+    Parameters
+    ----------
+    fun : ``fun(x) -> (n,)`` predicted observations
+    x0 : (u,) initial values
+    y : (n,) observations; P : weights as in :func:`adjust_linear`
+    jac : ``jac(x) -> (n, u)``; central finite differences if ``None``
+    method : ``"gn"`` (Gauss-Newton), ``"gn-armijo"`` (with a backtracking line search) or ``"lm"``
+    damping : ``"marquardt"`` (scale by diag of the normal matrix) or ``"levenberg"`` (identity)
+    xtol : stop when ``|dx|_inf <= xtol (xtol + |x|_inf)`` (parameter change)
+    ftol : stop when the relative decrease of ``v'Pv`` is ``<= ftol`` (cost change)
+    gtol : stop when ``|A'P v|_inf <= gtol`` (gradient), checked before a step
+    max_iter : iteration cap; reaching it is a failure (not converged)
+    on_failure : ``"raise"`` (ConvergenceError) or ``"return"`` the unconverged result, flagged
+
+    Returns
+    -------
+    Adjustment, with the statistics of the linearisation at the solution and the iteration history
+
+    >>> t = np.array([0.0, 1, 2, 3, 4])
+    >>> res = adjust_nonlinear(lambda x: x[0] * np.exp(x[1] * t), [1.0, 0.1], 2.0 * np.exp(0.3 * t))
+    >>> np.round(res.x, 8), res.converged
+    (array([2. , 0.3]), True)
+    """
+    if method not in ("gn", "gn-armijo", "lm"):
+        raise ShapeError(f"method must be 'gn', 'gn-armijo' or 'lm', got {method!r}.")
+    if on_failure not in ("raise", "return"):
+        raise ShapeError("on_failure must be 'raise' or 'return'.")
+    x = _v.finite(_v.as_float_array(x0, "x0"), "x0").astype(float).ravel().copy()
+    y = _v.finite(_v.as_float_array(y, "y"), "y")
+    if y.ndim != 1:
+        raise ShapeError(f"y must be 1-D, got shape {y.shape}.")
+    n, u = len(y), len(x)
+    if n < u:
+        raise TooFewPointsError(f"{n} observations cannot determine {u} unknowns; at least {u} are needed.")
+    P = _weights(P, n)
+    w = _whitener(P)
+
+    def residual(xx):
+        f = np.asarray(fun(xx), dtype=float)
+        if f.shape != (n,):
+            raise ShapeError(f"fun(x) must return shape ({n},) like y, got {f.shape}.")
+        return y - f
+
+    def jacobian(xx):
+        J = np.asarray(jac(xx), dtype=float) if jac is not None else numeric_jacobian(fun, xx)
+        if J.shape != (n, u):
+            raise ShapeError(f"jac(x) must return shape ({n}, {u}), got {J.shape}.")
+        if not np.all(np.isfinite(J)):
+            raise ConvergenceError("the Jacobian holds NaN/inf at the current estimate; check the model.")
+        return J
+
+    def cost_of(v):
+        vw = w(v)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(vw @ vw)
+
+    v = residual(x)
+    cost = cost_of(v)
+    if not np.isfinite(cost):
+        raise ConvergenceError("the residuals at the initial values are not finite; check x0 and the model.")
+    history = [{"iteration": 0, "cost": cost, "step": np.nan, "lambda": np.nan, "t": np.nan}]
+    lam, nu = None, 2.0
+    increases = 0
+    converged, message = False, f"iteration cap of {max_iter} reached"
+    it = 0
+    for it in range(1, max_iter + 1):
+        J = jacobian(x)
+        Jw, vw = w(J), w(v)
+        grad = Jw.T @ vw
+        if np.abs(grad).max() <= gtol * max(1.0, cost):
+            converged, message = True, f"gradient |A'Pv| below gtol = {gtol:g}"
+            it -= 1
+            break
+        if method == "lm":
+            N_diag = np.sum(Jw * Jw, axis=0)
+            D = N_diag if damping == "marquardt" else np.ones(u)
+            if np.any(D == 0):
+                D = np.where(D == 0, 1.0, D)
+            if lam is None:
+                lam = lambda0 * (N_diag.max() if damping == "levenberg" else 1.0)
+            while True:
+                aug_A = np.vstack([Jw, np.sqrt(lam * D)[None, :] * np.eye(u)])
+                aug_y = np.concatenate([vw, np.zeros(u)])
+                dx = np.linalg.lstsq(aug_A, aug_y, rcond=None)[0]
+                v_new = residual(x + dx)
+                cost_new = cost_of(v_new)
+                predicted = cost - float(np.sum((vw - Jw @ dx) ** 2))
+                rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
+                if np.isfinite(cost_new) and rho > 0:
+                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                    nu = 2.0
+                    break
+                lam *= nu
+                nu *= 2.0
+                if lam > 1e16:
+                    raise ConvergenceError(
+                        f"Levenberg-Marquardt found no descent direction (damping grew past 1e16 at iteration "
+                        f"{it}, v'Pv = {cost:.6g}); the model or its Jacobian is inconsistent."
+                    )
+            t = 1.0
+        else:
+            try:
+                dx, *_ = _qr_solve(Jw, vw, names)
+            except DegenerateConfigurationError as e:
+                raise DegenerateConfigurationError(f"at iteration {it}: {e}") from None
+            t = 1.0
+            if method == "gn-armijo":
+                slope = -2.0 * float(grad @ dx)  # d cost / dt at t = 0 (negative for a descent step)
+                while True:
+                    v_new = residual(x + t * dx)
+                    cost_new = cost_of(v_new)
+                    if np.isfinite(cost_new) and cost_new <= cost + 1e-4 * t * slope:
+                        break
+                    t *= 0.5
+                    if t < 1e-10:
+                        raise ConvergenceError(f"the Armijo line search failed at iteration {it}: no step "
+                                               "along the Gauss-Newton direction decreases v'Pv.")
+                dx = t * dx
+            else:
+                v_new = residual(x + dx)
+                cost_new = cost_of(v_new)
+        if not np.isfinite(cost_new):
+            raise ConvergenceError(f"the adjustment diverged at iteration {it}: the residuals became NaN/inf. "
+                                   "Better initial values, or method='lm'.")
+        increases = increases + 1 if cost_new > cost else 0
+        if increases >= 5:
+            raise ConvergenceError(
+                f"Gauss-Newton diverged: v'Pv increased in 5 consecutive iterations (now {cost_new:.6g}, "
+                f"iteration {it}). Better initial values, or method='lm' / 'gn-armijo'."
+            )
+        x = x + dx
+        dcost = cost - cost_new
+        v, cost = v_new, cost_new
+        history.append({"iteration": it, "cost": cost, "step": float(np.abs(dx).max()),
+                        "lambda": float(lam) if method == "lm" else np.nan, "t": t})
+        if np.abs(dx).max() <= xtol * (xtol + np.abs(x).max()):
+            converged, message = True, f"parameter change below xtol = {xtol:g}"
+            break
+        if 0 <= dcost <= ftol * max(cost, np.finfo(float).tiny):
+            converged, message = True, f"relative change of v'Pv below ftol = {ftol:g}"
+            break
+    J = jacobian(x)
+    try:
+        _, Qxx, Q, cond = _qr_solve(w(J), w(v), names)
+    except DegenerateConfigurationError as e:
+        raise DegenerateConfigurationError(f"at the solution: {e}") from None
+    # express the linearised model at the solution: y_lin = A x + v
+    res = _assemble(x, J, J @ x + v, P, Qxx, Q, cond, sigma0_prior, names, iterations=it, converged=converged,
+                    message=message, history=tuple(history), method={"gn": "Gauss-Newton",
+                    "gn-armijo": "Gauss-Newton-Armijo", "lm": "Levenberg-Marquardt"}[method])
+    if not converged and on_failure == "raise":
+        raise ConvergenceError(
+            f"{res.method} did not converge: {message} (v'Pv = {cost:.6g}, last step {history[-1]['step']:.3g}). "
+            "Raise max_iter, check the initial values, or pass on_failure='return' to inspect the result."
+        )
+    return res
+
+
+# ----------------------------------------------------------------------------- tests
+@dataclass(frozen=True)
+class GlobalTest:
+    """Chi-square test of the variance factor: ``T = v'Pv / sigma0_prior^2 ~ chi2(r)``."""
+
+    statistic: float
+    dof: int
+    lower: float
+    upper: float
+    p_value: float
+    alpha: float
+    passed: bool
+
+    def __str__(self):
+        verdict = "accepted" if self.passed else "REJECTED"
+        return (f"global test: T = v'Pv/sigma0^2 = {self.statistic:.4g}, chi2({self.dof}) interval "
+                f"[{self.lower:.4g}, {self.upper:.4g}] at alpha = {self.alpha:g}: {verdict} (p = {self.p_value:.3g})")
+
+
+def global_test(res: Adjustment, alpha: float = 0.05) -> GlobalTest:
+    """Two-sided chi-square test of ``H0: sigma0 = sigma0_prior`` (the model and weights fit).
+
+    >>> A = np.column_stack([np.ones(6), np.arange(6.0)])
+    >>> y = 1 + 2 * np.arange(6.0) + np.array([0.1, -0.1, 0.05, 0.0, -0.05, 0.1])
+    >>> global_test(adjust_linear(A, y, sigma0_prior=0.1)).passed
+    True
+    """
+    from scipy.stats import chi2
+
+    if res.redundancy <= 0:
+        raise DegenerateConfigurationError("the global test needs redundancy r > 0.")
+    T = res.vtpv / res.sigma0_prior**2
+    lo, hi = chi2.ppf(alpha / 2, res.redundancy), chi2.ppf(1 - alpha / 2, res.redundancy)
+    p = 2 * min(chi2.cdf(T, res.redundancy), chi2.sf(T, res.redundancy))
+    return GlobalTest(float(T), res.redundancy, float(lo), float(hi), float(p), alpha, bool(lo <= T <= hi))
+
+
+@dataclass(frozen=True, eq=False)
+class Snooping:
+    """Baarda's data snooping with internal and external reliability.
+
+    Attributes
+    ----------
+    w : (n,) normalised residuals (w-test statistics, N(0, 1) under H0)
+    critical : the two-sided critical value ``k = Phi^-1(1 - alpha/2)``
+    suspects : indices with ``|w| > k``, largest first
+    mdb : (n,) minimal detectable bias of each observation (internal reliability)
+    external : (n, u) effect of an undetected bias of size ``mdb_i`` in observation i on the unknowns
+    delta0 : non-centrality ``Phi^-1(1 - alpha/2) + Phi^-1(1 - beta)``
+    bar_delta0 : (n,) ``sqrt((1 - r_i)/r_i) delta0``, the external reliability in units of sigma
+    """
+
+    w: np.ndarray
+    critical: float
+    suspects: np.ndarray
+    mdb: np.ndarray
+    external: np.ndarray
+    delta0: float
+    bar_delta0: np.ndarray
+    alpha: float
+    beta: float
+
+    def __str__(self):
+        if len(self.suspects) == 0:
+            return (f"data snooping (alpha = {self.alpha:g}, k = {self.critical:.3f}): no outlier; "
+                    f"max |w| = {np.abs(self.w).max():.3f}")
+        i = int(self.suspects[0])
+        return (f"data snooping (alpha = {self.alpha:g}, k = {self.critical:.3f}): {len(self.suspects)} suspect(s), "
+                f"largest |w| = {abs(self.w[i]):.3f} at observation {i}")
+
+
+def data_snooping(res: Adjustment, alpha: float = 0.001, beta: float = 0.2) -> Snooping:
+    """Baarda's w-test for every observation, with the minimal detectable biases.
+
+    ``w_i = (P v)_i / (sigma0_prior sqrt((P Qvv P)_ii))`` -- for uncorrelated observations
+    ``v_i / (sigma_i sqrt(r_i))``; ``MDB_i = delta0 sigma0_prior / sqrt((P Qvv P)_ii)``.  Uses the
+    a priori sigma0 (Baarda); test one outlier at a time and re-adjust (see :func:`snoop`).
+    """
+    from scipy.stats import norm
+
+    P, A, Qxx = res.P, res.A, res.Qxx
+    if P.ndim == 1:
+        Pv = P * res.residuals
+        d = P * P * res.qvv_diag  # diag(P Qvv P)
+        PA = P[:, None] * A
+    else:
+        Pv = P @ res.residuals
+        PA = P @ A
+        d = np.diag(P) - np.sum((PA @ Qxx) * PA, axis=1)
+    d = np.maximum(d, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(d > 0, Pv / (res.sigma0_prior * np.sqrt(d)), 0.0)
+        k = float(norm.ppf(1 - alpha / 2))
+        delta0 = k + float(norm.ppf(1 - beta))
+        mdb = np.where(d > 0, delta0 * res.sigma0_prior / np.sqrt(d), np.inf)
+        r = res.redundancy_numbers
+        bar = np.where(r > 0, np.sqrt(np.maximum(1 - r, 0) / r) * delta0, np.inf)
+    ext = (PA @ Qxx) * np.where(np.isfinite(mdb), mdb, 0.0)[:, None]
+    suspects = np.flatnonzero(np.abs(w) > k)
+    suspects = suspects[np.argsort(-np.abs(w[suspects]))]
+    return Snooping(w=w, critical=k, suspects=suspects, mdb=mdb, external=ext, delta0=delta0, bar_delta0=bar,
+                    alpha=alpha, beta=beta)
+
+
+def snoop(A, y, P=None, *, alpha: float = 0.001, max_reject: int | None = None, sigma0_prior: float = 1.0,
+          names=()) -> tuple[Adjustment, list[int]]:
+    """Iterative data snooping: adjust, reject the observation with the largest ``|w| > k``, repeat.
+
+    Returns the final adjustment (without the rejected rows) and the rejected row indices (in the
+    original numbering, in the order they were rejected).
+    """
+    A, y = _check_design(A, y)
+    P = _weights(P, len(y))
+    if P.ndim != 1:
+        raise ShapeError("iterative snooping removes observations one by one: P must be (n,) weights.")
+    keep = np.arange(len(y))
+    rejected = []
+    limit = max_reject if max_reject is not None else len(y) - A.shape[1] - 1
+    while True:
+        res = adjust_linear(A[keep], y[keep], P[keep], sigma0_prior=sigma0_prior, names=names)
+        if res.redundancy < 2 or len(rejected) >= limit:
+            return res, rejected
+        s = data_snooping(res, alpha=alpha)
+        if len(s.suspects) == 0:
+            return res, rejected
+        i = int(s.suspects[0])
+        rejected.append(int(keep[i]))
+        keep = np.delete(keep, i)
+
+
+# ----------------------------------------------------------------------------- robust
+def robust_weights(u, loss: str = "huber", k: float | None = None) -> np.ndarray:
+    """IRLS weight factors for standardised residuals ``u``.
+
+    * Huber (``k = 1.345`` by default, 95 % efficiency at the normal): ``w = min(1, k/|u|)``
+    * Cauchy (``k = 2.385``): ``w = 1 / (1 + (u/k)^2)``
+
+    >>> robust_weights(np.array([0.5, 3.0]), "huber", k=1.5)
+    array([1. , 0.5])
+    """
+    u = np.abs(np.asarray(u, dtype=float))
+    if loss == "huber":
+        k = 1.345 if k is None else k
+        with np.errstate(divide="ignore"):
+            return np.where(u <= k, 1.0, k / u)
+    if loss == "cauchy":
+        k = 2.385 if k is None else k
+        return 1.0 / (1.0 + (u / k) ** 2)
+    raise ShapeError(f"loss must be 'huber' or 'cauchy', got {loss!r}.")
+
+
+@dataclass(frozen=True, eq=False)
+class RobustResult:
+    """IRLS result: the final weighted adjustment, weight factors and the down-weighted observations."""
+
+    adjustment: Adjustment
+    weight_factors: np.ndarray
+    downweighted: np.ndarray
+    loss: str
+    k: float
+    scale: float
+    iterations: int
+    converged: bool
+
+    @property
+    def x(self):
+        return self.adjustment.x
+
+    def __str__(self):
+        return (f"IRLS ({self.loss}, threshold k = {self.k:g} x scale {self.scale:.4g}): {self.iterations} "
+                f"iteration(s), {'converged' if self.converged else 'NOT converged'}; "
+                f"{len(self.downweighted)} observation(s) down-weighted: {self.downweighted.tolist()}\n"
+                + str(self.adjustment))
+
+
+def adjust_robust(A, y, P=None, *, loss: str = "huber", k: float | None = None, scale: str = "prior",
+                  sigma0_prior: float = 1.0, max_iter: int = 50, tol: float = 1e-8, names=()) -> RobustResult:
+    """Robust linear adjustment by iteratively reweighted least squares.
+
+    The residuals are standardised by ``sigma_i = scale / sqrt(p_i)`` with ``scale`` the a priori
+    sigma0 (``scale="prior"``) or the median absolute deviation of the weighted residuals, times
+    1.4826 (``scale="mad"``); observations with ``|v_i / sigma_i| > k`` get the weight factor
+    ``robust_weights`` gives, the others keep theirs.  The threshold ``k`` and the down-weighted
+    observations are reported.
+    """
+    A, y = _check_design(A, y)
+    P0 = _weights(P, len(y))
+    if P0.ndim != 1:
+        raise ShapeError("IRLS reweights observations individually: P must be (n,) weights.")
+    if scale not in ("prior", "mad"):
+        raise ShapeError("scale must be 'prior' or 'mad'.")
+    kk = {"huber": 1.345, "cauchy": 2.385}.get(loss) if k is None else k
+    if kk is None:
+        raise ShapeError(f"loss must be 'huber' or 'cauchy', got {loss!r}.")
+    wf = np.ones(len(y))
+    res = adjust_linear(A, y, P0, sigma0_prior=sigma0_prior, names=names)
+    converged = False
+    s = sigma0_prior
+    iterations = 0
+    for it in range(1, max_iter + 1):
+        iterations = it
+        vw = np.sqrt(P0) * res.residuals
+        s = sigma0_prior if scale == "prior" else 1.4826 * float(np.median(np.abs(vw - np.median(vw))))
+        if s <= 0:
+            s = sigma0_prior
+        new = robust_weights(vw / s, loss, kk)
+        res = adjust_linear(A, y, P0 * new, sigma0_prior=sigma0_prior, names=names)
+        if np.abs(new - wf).max() < tol:
+            wf = new
+            converged = True
+            break
+        wf = new
+    down = np.flatnonzero(wf < 1.0 - 1e-12)
+    return RobustResult(res, wf, down, loss, float(kk), float(s), iterations, converged)
+
+
+# ----------------------------------------------------------------------------- precision
+def confidence_intervals(res: Adjustment, confidence: float = 0.95) -> np.ndarray:
+    """``(u, 2)`` intervals ``x +- t_r(1 - alpha/2) sigma_x`` (Student-t: sigma0 is estimated)."""
+    from scipy.stats import t
+
+    if res.std is None:
+        raise DegenerateConfigurationError("confidence intervals need redundancy r > 0.")
+    q = float(t.ppf(0.5 + confidence / 2, res.redundancy))
+    return np.column_stack([res.x - q * res.std, res.x + q * res.std])
+
+
+@dataclass(frozen=True)
+class Ellipse:
+    """An error (or confidence) ellipse: semi-axes ``a >= b`` and the direction of ``a``, counter-
+    clockwise from the first coordinate axis, in radians."""
+
+    a: float
+    b: float
+    angle: float
+    scale: float
+
+    def points(self, centre=(0.0, 0.0), n: int = 100) -> np.ndarray:
+        t = np.linspace(0, 2 * np.pi, n)
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        xy = np.column_stack([self.a * np.cos(t), self.b * np.sin(t)]) @ np.array([[c, s], [-s, c]])
+        return xy + np.asarray(centre, float)
+
+
+def error_ellipse(cov, confidence: float | None = None) -> Ellipse:
+    """Standard error ellipse of a 2x2 covariance (``confidence=None``), or the confidence ellipse
+    scaled by ``sqrt(chi2_2(confidence))``.
+
+    >>> e = error_ellipse(np.diag([4.0, 1.0]))
+    >>> e.a, e.b, e.angle
+    (2.0, 1.0, 0.0)
+    """
+    C = _v.finite(_v.as_float_array(cov, "cov"), "cov")
+    if C.shape != (2, 2):
+        raise ShapeError(f"cov must be (2, 2), got {C.shape}.")
+    lam, V = np.linalg.eigh(0.5 * (C + C.T))
+    if lam[0] < -1e-12 * max(1.0, abs(lam[1])):
+        raise ShapeError("cov is not positive semi-definite.")
+    k = 1.0
+    if confidence is not None:
+        from scipy.stats import chi2
+
+        k = float(np.sqrt(chi2.ppf(confidence, 2)))
+    a, b = k * np.sqrt(max(lam[1], 0.0)), k * np.sqrt(max(lam[0], 0.0))
+    angle = float(np.arctan2(V[1, 1], V[0, 1]))
+    angle = (angle + np.pi / 2) % np.pi - np.pi / 2  # an axis, not a direction: (-pi/2, pi/2]
+    return Ellipse(float(a), float(b), angle + 0.0, k)
+
+
+# ----------------------------------------------------------------------------- 2D transforms
+@dataclass(frozen=True, eq=False)
+class Transform2D:
+    """A 2D similarity or affine transformation estimated by least squares."""
+
+    kind: str
+    params: np.ndarray
+    adjustment: Adjustment
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 2x2 linear part."""
+        p = self.params
+        if self.kind == "similarity":
+            return np.array([[p[2], -p[3]], [p[3], p[2]]])
+        return np.array([[p[1], p[2]], [p[4], p[5]]])
+
+    @property
+    def translation(self) -> np.ndarray:
+        p = self.params
+        return p[:2] if self.kind == "similarity" else np.array([p[0], p[3]])
+
+    @property
+    def scale(self):
+        """Similarity: the scale ``sqrt(a^2 + b^2)``; affine: the two axis scales."""
+        if self.kind == "similarity":
+            return float(np.hypot(self.params[2], self.params[3]))
+        return np.linalg.norm(self.matrix, axis=0)
+
+    @property
+    def rotation(self) -> float:
+        """Similarity: the rotation angle ``atan2(b, a)``, counter-clockwise, radians."""
+        if self.kind != "similarity":
+            raise ShapeError("an affine transformation has no single rotation angle.")
+        return float(np.arctan2(self.params[3], self.params[2]))
+
+    def apply(self, xy) -> np.ndarray:
+        xy_, single = _v.points(xy, 2, "xy")
+        out = self.translation + xy_ @ self.matrix.T
+        return out[0] if single else out
+
+
+def _pairs(src, dst, need):
+    s, _ = _v.points(src, 2, "src", allow_single=False)
+    d, _ = _v.points(dst, 2, "dst", allow_single=False)
+    if len(s) != len(d):
+        raise ShapeError(f"src and dst must hold the same number of points, got {len(s)} and {len(d)}.")
+    if len(s) < need:
+        raise TooFewPointsError(f"at least {need} point pairs are needed, got {len(s)}.")
+    return s, d
+
+
+def similarity_2d(src, dst, P=None, *, sigma0_prior: float = 1.0) -> Transform2D:
+    """2D similarity (CE597): ``[x, y] = [xt, yt] + [[a, -b], [b, a]] [x', y']`` from >= 2 pairs.
+
+    ``src`` are the ``(x', y')``, ``dst`` the ``(x, y)``; observations are ordered
+    ``x1, y1, x2, y2, ...`` (so ``P`` has length ``2N``).  Parameters ``(xt, yt, a, b)``.
+
+    >>> T = similarity_2d([[0, 0], [1, 0], [0, 1]], [[1, 1], [1, 3], [-1, 1]])
+    >>> round(T.scale, 12), round(float(np.rad2deg(T.rotation)), 9)
+    (2.0, 90.0)
+    """
+    s, d = _pairs(src, dst, 2)
+    n = len(s)
+    A = np.zeros((2 * n, 4))
+    A[0::2, 0] = 1.0
+    A[1::2, 1] = 1.0
+    A[0::2, 2], A[0::2, 3] = s[:, 0], -s[:, 1]
+    A[1::2, 2], A[1::2, 3] = s[:, 1], s[:, 0]
+    res = adjust_linear(A, d.ravel(), P, sigma0_prior=sigma0_prior, names=("xt", "yt", "a", "b"))
+    return Transform2D("similarity", res.x, res)
+
+
+def affine_2d(src, dst, P=None, *, sigma0_prior: float = 1.0) -> Transform2D:
+    """2D affine: ``x = a0 + a1 x' + a2 y'``, ``y = b0 + b1 x' + b2 y'`` from >= 3 pairs.
+
+    Parameters ``(a0, a1, a2, b0, b1, b2)``; observations ordered ``x1, y1, x2, y2, ...``.
+    """
+    s, d = _pairs(src, dst, 3)
+    n = len(s)
+    A = np.zeros((2 * n, 6))
+    A[0::2, 0] = 1.0
+    A[0::2, 1:3] = s
+    A[1::2, 3] = 1.0
+    A[1::2, 4:6] = s
+    res = adjust_linear(A, d.ravel(), P, sigma0_prior=sigma0_prior, names=("a0", "a1", "a2", "b0", "b1", "b2"))
+    return Transform2D("affine", res.x, res)
+
