@@ -398,6 +398,7 @@ def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = Non
                 D = np.where(D == 0, 1.0, D)
             if lam is None:
                 lam = lambda0 * (N_diag.max() if damping == "levenberg" else 1.0)
+            stalled = False
             while True:
                 aug_A = np.vstack([Jw, np.sqrt(lam * D)[None, :] * np.eye(u)])
                 aug_y = np.concatenate([vw, np.zeros(u)])
@@ -410,6 +411,11 @@ def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = Non
                     lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                     nu = 2.0
                     break
+                # at the minimum no step decreases v'Pv beyond rounding: that is convergence, not failure
+                if predicted <= 1e-14 * max(cost, np.finfo(float).tiny) or (
+                        np.abs(dx).max() <= xtol * (xtol + np.abs(x).max())):
+                    stalled = True
+                    break
                 lam *= nu
                 nu *= 2.0
                 if lam > 1e16:
@@ -418,6 +424,10 @@ def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = Non
                         f"{it}, v'Pv = {cost:.6g}); the model or its Jacobian is inconsistent."
                     )
             t = 1.0
+            if stalled:
+                converged, message = True, "no step decreases v'Pv beyond rounding (converged)"
+                it -= 1
+                break
         else:
             try:
                 dx, *_ = _qr_solve(Jw, vw, names)

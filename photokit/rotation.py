@@ -73,6 +73,8 @@ __all__ = [
     "from_scipy",
     "apr_to_matrix",
     "matrix_to_apr",
+    "pok_to_matrix",
+    "matrix_to_pok",
     "R_ENU_NED",
     "is_rotation",
     "nearest_rotation",
@@ -546,6 +548,53 @@ def to_scipy(R):
 def from_scipy(rotation) -> np.ndarray:
     """The matrix of a :class:`scipy.spatial.transform.Rotation` (``rotation.as_matrix()``)."""
     return np.asarray(rotation.as_matrix(), dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- phi-omega-kappa (Y primary)
+def pok_to_matrix(phi, omega, kappa) -> np.ndarray:
+    r"""Object->image ``M`` of the *phi-omega-kappa* convention (Y-primary; e.g. the Wuhan textbook).
+
+    The image->object matrix is ``R = R_Y(phi) R_X(omega) R_Z(kappa)`` with
+    ``R_Y = [[c, 0, -s], [0, 1, 0], [s, 0, c]]``, ``R_X = [[1, 0, 0], [0, c, -s], [0, s, c]]``,
+    ``R_Z = [[c, -s, 0], [s, c, 0], [0, 0, 1]]`` -- i.e. ``active(-phi, y) active(omega, x)
+    active(kappa, z)``; ``M = R.T``.  Its elements are the textbooks' ``a1 a2 a3 / b1 b2 b3 /
+    c1 c2 c3`` (rows of ``R``).  The same matrix has different omega-phi-kappa angles: convert with
+    ``matrix_to_opk(pok_to_matrix(phi, omega, kappa))``.
+
+    >>> R = pok_to_matrix(0.1, 0.2, 0.3).T
+    >>> bool(np.isclose(R[1, 2], -np.sin(0.2)))   # b3 = -sin(omega)
+    True
+    """
+    p, w, k = _opk_arrays(phi, omega, kappa)
+    R = active_rotation(-p, 1) @ active_rotation(w, 0) @ active_rotation(k, 2)
+    return np.swapaxes(R, -1, -2)
+
+
+def matrix_to_pok(M, *, gimbal_tol: float = 1e-9):
+    """Angles ``(phi, omega, kappa)`` of :func:`pok_to_matrix` (``omega`` in ``[-pi/2, pi/2]``;
+    at ``cos(omega) = 0``, ``kappa = 0`` is returned with a warning).
+
+    >>> [round(float(a), 12) for a in matrix_to_pok(pok_to_matrix(0.1, -0.2, 0.3))]
+    [0.1, -0.2, 0.3]
+    """
+    R = np.swapaxes(_v.rotation(M, "M"), -1, -2)
+    cw = np.hypot(R[..., 1, 0], R[..., 1, 1])
+    omega = np.arctan2(-R[..., 1, 2], cw)
+    phi = np.arctan2(-R[..., 0, 2], R[..., 2, 2])
+    kappa = np.arctan2(R[..., 1, 0], R[..., 1, 1])
+    lock = cw < gimbal_tol
+    if np.any(lock):
+        warnings.warn(
+            "gimbal lock in matrix_to_pok: cos(omega) = 0, phi and kappa are not separable; kappa = 0 is "
+            "returned.", GimbalLockWarning, stacklevel=2,
+        )
+        # with kappa = 0 and omega = -+pi/2: R[0, 0] = cos(phi), R[2, 0] = sin(phi)
+        phi = np.where(lock, np.arctan2(R[..., 2, 0], R[..., 0, 0]), phi)
+        kappa = np.where(lock, 0.0, kappa)
+    phi, kappa = _wrap(phi), _wrap(kappa)
+    if np.ndim(phi) == 0:
+        return float(phi), float(omega), float(kappa)
+    return phi, omega, kappa
 
 
 # --------------------------------------------------------------------------- navigation angles

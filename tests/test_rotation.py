@@ -295,3 +295,31 @@ def test_nearest_rotation():
     assert rot.is_rotation(Rn)
     assert np.abs(Rn - R).max() < 3e-3
     assert rot.is_rotation(rot.nearest_rotation(np.diag([1.0, 1, -1])))
+
+
+# ----------------------------------------------------------------------------- phi-omega-kappa
+def test_pok_matches_the_textbook_table():
+    p, w, k = 0.3, -0.2, 1.1
+    R = rot.pok_to_matrix(p, w, k).T
+    cp, sp_, cw, sw, ck, sk = np.cos(p), np.sin(p), np.cos(w), np.sin(w), np.cos(k), np.sin(k)
+    table = [[cp * ck - sp_ * sw * sk, -cp * sk - sp_ * sw * ck, -sp_ * cw],   # a1 a2 a3
+             [cw * sk, cw * ck, -sw],                                            # b1 b2 b3
+             [sp_ * ck + cp * sw * sk, -sp_ * sk + cp * sw * ck, cp * cw]]        # c1 c2 c3
+    np.testing.assert_allclose(R, table, atol=1e-15)
+
+
+@given(st.floats(-3, 3), st.floats(-1.55, 1.55), st.floats(-3, 3))
+def test_pok_round_trip_and_conversion_to_opk(p, w, k):
+    M = rot.pok_to_matrix(p, w, k)
+    np.testing.assert_allclose(_angle_diff(rot.matrix_to_pok(M), [p, w, k]), 0, atol=1e-10)
+    # the same matrix in Wolf's omega-phi-kappa
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GimbalLockWarning)
+        np.testing.assert_allclose(rot.opk_to_matrix(*rot.matrix_to_opk(M)), M, atol=1e-12)
+
+
+def test_pok_gimbal_lock():
+    M = rot.pok_to_matrix(0.4, np.pi / 2, 0.3)
+    with pytest.warns(GimbalLockWarning):
+        out = rot.matrix_to_pok(M)
+    np.testing.assert_allclose(rot.pok_to_matrix(*out), M, atol=1e-12)
