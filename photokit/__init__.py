@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import importlib
 
-from . import camera, collinearity, errors, lsq, rotation
+from . import camera, collinearity, dlt, errors, lsq, resection, rotation
 
 __version__ = "0.1.0"
 
-__all__ = ["camera", "collinearity", "errors", "lsq", "rotation", "datasets", "symbolic", "plot", "grading",
-           "__version__"]
+__all__ = ["camera", "collinearity", "dlt", "errors", "lsq", "resection", "rotation", "datasets", "symbolic",
+           "plot", "grading", "__version__"]
 
 _LAZY = {"symbolic", "plot", "cli", "grading", "datasets"}
 

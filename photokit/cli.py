@@ -36,7 +36,7 @@ def _demo(args) -> int:
     rng = np.random.default_rng(args.seed)
     out = []
     p = out.append
-    p(f"photokit {__version__} demo -- chapters 01-03 (rotations, collinearity, least squares)\n")
+    p(f"photokit {__version__} demo -- chapters 01-04 (rotations, collinearity, least squares, resection)\n")
     w, ph, k = np.deg2rad([2.0, -1.5, 30.0])
     M = opk_to_matrix(w, ph, k)
     p("1. Rotation M = M_kappa M_phi M_omega for omega, phi, kappa = 2.0, -1.5, 30.0 deg:")
@@ -90,7 +90,15 @@ def _demo(args) -> int:
     yt[7] += 0.1
     s = lsq.data_snooping(lsq.adjust_linear(At, yt, sigma0_prior=0.01))
     p(f"   a planted 10-sigma blunder: {s}\n")
-    p("Next rungs (resection, two views, bundle, CRO-BBA) arrive with their chapters.")
+    from .datasets import resection_sample
+    from .resection import resect
+
+    p("5. Space resection of DeWitt's sample (5 points, initial values by P3P, r = 2n - 6 = 4)")
+    smp = resection_sample("dewitt_resect_sample")
+    for line in str(resect(smp["x"], smp["X"], smp["c"])).splitlines()[1:]:
+        p("   " + line.strip())
+    p("")
+    p("Next rungs (two views, bundle, CRO-BBA) arrive with their chapters.")
     print("\n".join(out))
     return 0
 

@@ -12,7 +12,7 @@ import pytest
 
 import photokit
 
-MODULES = ["rotation", "camera", "collinearity", "errors", "lsq", "grading"]
+MODULES = ["rotation", "camera", "collinearity", "errors", "lsq", "dlt", "resection", "grading"]
 
 
 def test_import_does_not_pay_for_sympy_or_matplotlib():
@@ -46,6 +46,8 @@ ISSUE_NAMES = {
                  "euler_jacobian", "matrix_to_quaternion", "quaternion_to_matrix", "rotvec_to_matrix",
                  "matrix_to_rotvec", "to_scipy", "from_scipy", "apr_to_matrix", "matrix_to_apr"],
     "camera": ["InteriorOrientation", "Distortion", "distort", "undistort", "PixelFrame", "RC10_2061"],
+    "dlt": ["dlt", "dlt_parameters", "refine_projection"],
+    "resection": ["p3p_grunert", "resect", "resect_ransac", "select_solution"],
     "lsq": ["adjust_linear", "adjust_nonlinear", "global_test", "data_snooping", "snoop", "adjust_robust",
             "error_ellipse", "confidence_intervals", "similarity_2d", "affine_2d"],
     "collinearity": ["project", "projection_matrix", "decompose_projection", "central_projection",
