@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import importlib
 
-from . import camera, collinearity, dlt, errors, lsq, resection, rotation
+from . import camera, collinearity, dlt, errors, lsq, resection, rotation, similarity, triangulation, twoview
 
 __version__ = "0.1.0"
 
-__all__ = ["camera", "collinearity", "dlt", "errors", "lsq", "resection", "rotation", "datasets", "symbolic",
-           "plot", "grading", "__version__"]
+__all__ = ["camera", "collinearity", "dlt", "errors", "lsq", "resection", "rotation", "similarity",
+           "triangulation", "twoview", "datasets", "symbolic", "plot", "grading", "__version__"]
 
 _LAZY = {"symbolic", "plot", "cli", "grading", "datasets"}
 

@@ -12,7 +12,8 @@ import pytest
 
 import photokit
 
-MODULES = ["rotation", "camera", "collinearity", "errors", "lsq", "dlt", "resection", "grading"]
+MODULES = ["rotation", "camera", "collinearity", "errors", "lsq", "dlt", "resection", "twoview", "triangulation",
+           "similarity", "grading"]
 
 
 def test_import_does_not_pay_for_sympy_or_matplotlib():
@@ -47,6 +48,10 @@ ISSUE_NAMES = {
                  "matrix_to_rotvec", "to_scipy", "from_scipy", "apr_to_matrix", "matrix_to_apr"],
     "camera": ["InteriorOrientation", "Distortion", "distort", "undistort", "PixelFrame", "RC10_2061"],
     "dlt": ["dlt", "dlt_parameters", "refine_projection"],
+    "twoview": ["fundamental_8pt", "fundamental_7pt", "essential_5pt", "decompose_essential", "relative_pose",
+                "relative_orientation", "epipoles", "epipolar_lines", "nearest_essential"],
+    "triangulation": ["triangulate_linear", "triangulate_optimal", "triangulate_nview", "space_intersection"],
+    "similarity": ["helmert_3d", "similarity_closed_form", "procrustes", "similarity_2d", "affine_2d"],
     "resection": ["p3p_grunert", "resect", "resect_ransac", "select_solution"],
     "lsq": ["adjust_linear", "adjust_nonlinear", "global_test", "data_snooping", "snoop", "adjust_robust",
             "error_ellipse", "confidence_intervals", "similarity_2d", "affine_2d"],

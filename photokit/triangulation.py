@@ -1,0 +1,303 @@
+r"""Reconstruction of 3D points from two or more oriented images (chapter 05).
+
+* :func:`triangulate_linear` -- the DLT of a point: ``[x]x P X = 0`` stacked over the views and
+  solved by the SVD (Schindler, "Reconstruction of 3D points"), vectorised over points.
+* :func:`triangulate_optimal` -- Hartley & Sturm's optimal two-view method: the corrected points
+  that satisfy the epipolar constraint exactly and minimise the image distance, via the roots of a
+  degree-6 polynomial.
+* :func:`triangulate_nview` -- Gauss-Newton on the reprojection error of every point (N views).
+* :func:`space_intersection` -- the photogrammetric forward intersection from oriented photos
+  (collinearity, Wolf's ``M``), with the covariance of each point and its intersection angle.
+
+Rays that are nearly parallel determine a point badly; below ``min_angle`` (radians) this is an
+error (:class:`~photokit.errors.DegenerateConfigurationError`) rather than a far-away guess.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as _v
+from .errors import BehindCameraError, DegenerateConfigurationError, ShapeError, TooFewPointsError
+
+__all__ = ["triangulate_linear", "triangulate_optimal", "triangulate_nview", "Triangulation",
+           "space_intersection", "Intersection", "intersection_angles"]
+
+
+def _views(Ps, xs):
+    if len(Ps) != len(xs):
+        raise ShapeError(f"one image point array per camera: got {len(Ps)} cameras and {len(xs)} arrays.")
+    if len(Ps) < 2:
+        raise TooFewPointsError("triangulation needs at least two views.")
+    P = np.stack([_v.finite(_v.as_float_array(p, "P"), "P") for p in Ps])
+    if P.shape[1:] != (3, 4):
+        raise ShapeError(f"each camera must be a (3, 4) projection matrix, got {P.shape[1:]}.")
+    xl = [_v.points(x, 2, "xs[i]", allow_single=False)[0] for x in xs]
+    n = len(xl[0])
+    if any(len(x) != n for x in xl):
+        raise ShapeError("every view must hold the same number of points (one row per point, same order).")
+    return P, np.stack(xl)  # (V, 3, 4), (V, N, 2)
+
+
+def _centres(P):
+    return np.stack([np.linalg.svd(p)[2][-1] for p in P])  # homogeneous (V, 4)
+
+
+def intersection_angles(Ps, X) -> np.ndarray:
+    """Largest angle between the rays from the camera centres to each point, ``(N,)`` radians."""
+    P = np.stack([np.asarray(p, float) for p in Ps])
+    C = _centres(P)
+    Xa, _ = _v.points(X, 3, "X", allow_single=False)
+    best = np.zeros(len(Xa))
+    for i in range(len(P)):
+        for j in range(i):
+            if abs(C[i, 3]) < 1e-12 or abs(C[j, 3]) < 1e-12:
+                continue
+            ri = Xa - C[i, :3] / C[i, 3]
+            rj = Xa - C[j, :3] / C[j, 3]
+            cosang = np.sum(ri * rj, axis=1) / (np.linalg.norm(ri, axis=1) * np.linalg.norm(rj, axis=1))
+            best = np.maximum(best, np.arccos(np.clip(cosang, -1, 1)))
+    return best
+
+
+def _check_angles(P, X, min_angle):
+    if min_angle <= 0:
+        return
+    ang = intersection_angles(P, X)
+    bad = np.flatnonzero(ang < min_angle)
+    if bad.size:
+        raise DegenerateConfigurationError(
+            f"{bad.size} point(s) are seen along nearly parallel rays (intersection angle {np.rad2deg(ang[bad[0]]):.3g}"
+            f" deg < {np.rad2deg(min_angle):.3g} deg, first is point {int(bad[0])}): their position along the ray "
+            "is not determined. Use a longer base, drop these points, or lower min_angle on purpose."
+        )
+
+
+def triangulate_linear(Ps, xs, *, min_angle: float = 1e-3) -> np.ndarray:
+    """Linear (DLT) triangulation of N points from V >= 2 views.
+
+    Parameters
+    ----------
+    Ps : sequence of V (3, 4) projection matrices
+    xs : sequence of V (N, 2) image point arrays (row i of each is point i)
+    min_angle : smallest acceptable intersection angle (radians); 0 disables the check
+
+    Returns
+    -------
+    (N, 3) object points
+
+    >>> P1 = np.hstack([np.eye(3), np.zeros((3, 1))]); P2 = np.hstack([np.eye(3), [[-1.0], [0], [0]]])
+    >>> X = np.array([[0.5, 0.2, 4.0]])
+    >>> x1 = X[:, :2] / X[:, 2:]; x2 = (X - [1, 0, 0])[:, :2] / X[:, 2:]
+    >>> np.round(triangulate_linear([P1, P2], [x1, x2]), 12)
+    array([[0.5, 0.2, 4. ]])
+    """
+    P, x = _views(Ps, xs)
+    V, N = x.shape[:2]
+    # per-view image normalisation keeps the SVD well conditioned in pixel units
+    Pn = np.empty_like(P)
+    xn = np.empty_like(x)
+    for k in range(V):
+        c = x[k].mean(axis=0)
+        s = np.sqrt(2) / max(np.linalg.norm(x[k] - c, axis=1).mean(), 1e-300)
+        T = np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+        Pn[k] = T @ P[k]
+        xn[k] = (x[k] - c) * s
+    A = np.empty((N, 2 * V, 4))
+    for k in range(V):
+        A[:, 2 * k] = xn[k, :, 0:1] * Pn[k, 2] - Pn[k, 0]
+        A[:, 2 * k + 1] = xn[k, :, 1:2] * Pn[k, 2] - Pn[k, 1]
+    Vt = np.linalg.svd(A)[2]
+    Xh = Vt[:, -1, :]
+    if np.any(np.abs(Xh[:, 3]) < 1e-14 * np.abs(Xh).max(axis=1)):
+        raise DegenerateConfigurationError("a point triangulates to infinity (parallel rays).")
+    X = Xh[:, :3] / Xh[:, 3:4]
+    _check_angles(P, X, min_angle)
+    return X
+
+
+def triangulate_optimal(P1, P2, x1, x2, *, F=None, min_angle: float = 1e-3) -> tuple[np.ndarray, np.ndarray,
+                                                                                     np.ndarray]:
+    """Hartley & Sturm's optimal two-view triangulation.
+
+    Each correspondence is moved to the nearest pair ``(x1', x2')`` satisfying ``x2'' F x1' = 0``
+    (minimum of the sum of squared image distances, a root of a degree-6 polynomial), then
+    triangulated exactly.  Returns ``(X, x1_corrected, x2_corrected)``.
+    """
+    from .twoview import fundamental_from_projections
+
+    P, x = _views([P1, P2], [x1, x2])
+    F = fundamental_from_projections(P[0], P[1]) if F is None else np.asarray(F, float)
+    N = x.shape[1]
+    c1 = np.empty((N, 2))
+    c2 = np.empty((N, 2))
+    for i in range(N):
+        c1[i], c2[i] = _hs_correct(F, x[0, i], x[1, i])
+    X = triangulate_linear([P[0], P[1]], [c1, c2], min_angle=min_angle)
+    return X, c1, c2
+
+
+def _hs_correct(F, a, b):
+    """Hartley-Sturm correction of one correspondence."""
+    T1 = np.array([[1, 0, -a[0]], [0, 1, -a[1]], [0, 0, 1.0]])
+    T2 = np.array([[1, 0, -b[0]], [0, 1, -b[1]], [0, 0, 1.0]])
+    Fp = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
+    e1 = np.linalg.svd(Fp)[2][-1]
+    e2 = np.linalg.svd(Fp.T)[2][-1]
+    e1 = e1 / np.hypot(e1[0], e1[1])
+    e2 = e2 / np.hypot(e2[0], e2[1])
+    R1 = np.array([[e1[0], e1[1], 0], [-e1[1], e1[0], 0], [0, 0, 1.0]])
+    R2 = np.array([[e2[0], e2[1], 0], [-e2[1], e2[0], 0], [0, 0, 1.0]])
+    Fq = R2 @ Fp @ R1.T
+    f1, f2 = e1[2], e2[2]
+    a_, b_, c_, d_ = Fq[1, 1], Fq[1, 2], Fq[2, 1], Fq[2, 2]
+    # g(t) = t((at+b)^2 + f2^2 (ct+d)^2)^2 - (ad-bc)(1+f1^2 t^2)^2 (at+b)(ct+d)
+    Poly = np.polynomial.Polynomial
+    p1, p2 = Poly([b_, a_]), Poly([d_, c_])  # a t + b, c t + d (increasing powers)
+    g = Poly([0.0, 1.0]) * (p1**2 + f2**2 * p2**2) ** 2 - (a_ * d_ - b_ * c_) * Poly([1.0, 0.0, f1**2]) ** 2 * p1 * p2
+    cands = [r.real for r in g.roots() if abs(r.imag) < 1e-7 * max(1.0, abs(r))]
+
+    def cost(t):
+        return t * t / (1 + f1**2 * t * t) + (c_ * t + d_) ** 2 / ((a_ * t + b_) ** 2 + f2**2 * (c_ * t + d_) ** 2)
+
+    best_t, best_s = None, 1.0 / f1**2 + c_**2 / (a_**2 + f2**2 * c_**2) if f1 != 0 else np.inf
+    for t in cands:
+        s = cost(t)
+        if s < best_s:
+            best_t, best_s = t, s
+    if best_t is None:  # t = infinity
+        l1 = np.array([f1, 0.0, -1.0])
+        l2 = np.array([-f2 * c_, a_, c_])
+    else:
+        t = best_t
+        l1 = np.array([t * f1, 1.0, -t])
+        l2 = np.array([-f2 * (c_ * t + d_), a_ * t + b_, c_ * t + d_])
+
+    def foot(l):
+        return np.array([-l[0] * l[2], -l[1] * l[2], l[0] ** 2 + l[1] ** 2])
+
+    y1 = np.linalg.inv(T1) @ R1.T @ foot(l1)
+    y2 = np.linalg.inv(T2) @ R2.T @ foot(l2)
+    return y1[:2] / y1[2], y2[:2] / y2[2]
+
+
+@dataclass(frozen=True, eq=False)
+class Triangulation:
+    """Points triangulated by least squares: ``X`` (N, 3), ``cov`` (N, 3, 3) (scaled by the
+    a posteriori sigma0 of each point when it has redundancy, else by ``sigma``), the reprojection
+    ``residuals`` (V, N, 2), ``rms`` and ``angles`` (intersection angles, radians)."""
+
+    X: np.ndarray
+    cov: np.ndarray
+    residuals: np.ndarray
+    rms: float
+    angles: np.ndarray
+    iterations: int
+
+
+def _project(P, X):
+    h = X @ P[:, :3].T + P[:, 3]
+    return h[:, :2] / h[:, 2:3], h
+
+
+def triangulate_nview(Ps, xs, *, X0=None, sigma: float = 1.0, max_iter: int = 20, tol: float = 1e-12,
+                      min_angle: float = 1e-3) -> Triangulation:
+    """Gauss-Newton triangulation of every point from V >= 2 views (minimum reprojection error).
+
+    All points iterate together but independently (batched 3x3 normal equations).  ``sigma`` is the
+    image measurement standard deviation for the covariance; ``X0`` the initial points (linear
+    triangulation by default).
+    """
+    P, x = _views(Ps, xs)
+    V, N = x.shape[:2]
+    X = triangulate_linear(Ps, xs, min_angle=min_angle) if X0 is None else _v.points(X0, 3, "X0", allow_single=False)[0]
+    iterations = 0
+    for it in range(1, max_iter + 1):
+        iterations = it
+        Nm = np.zeros((N, 3, 3))
+        g = np.zeros((N, 3))
+        for k in range(V):
+            xy, h = _project(P[k], X)
+            w = h[:, 2]
+            if np.any(w == 0):
+                raise BehindCameraError("a point lies on the principal plane of a camera.")
+            J = (P[k][None, :2, :3] - xy[:, :, None] * P[k][None, 2:3, :3]) / w[:, None, None]  # (N, 2, 3)
+            r = x[k] - xy
+            Nm += np.swapaxes(J, 1, 2) @ J
+            g += np.einsum("nij,ni->nj", J, r)
+        dX = np.linalg.solve(Nm, g[:, :, None])[:, :, 0]
+        X = X + dX
+        if np.abs(dX).max() <= tol * (1 + np.abs(X).max()):
+            break
+    res = np.stack([x[k] - _project(P[k], X)[0] for k in range(V)])
+    dof = 2 * V - 3
+    vv = np.sum(res**2, axis=(0, 2))
+    s2 = vv / dof if dof > 0 else np.full(N, sigma**2)
+    # final normal matrices
+    Nm = np.zeros((N, 3, 3))
+    for k in range(V):
+        xy, h = _project(P[k], X)
+        J = (P[k][None, :2, :3] - xy[:, :, None] * P[k][None, 2:3, :3]) / h[:, 2][:, None, None]
+        Nm += np.swapaxes(J, 1, 2) @ J
+    cov = np.linalg.inv(Nm) * (sigma**2 if dof <= 0 else s2[:, None, None])
+    return Triangulation(X=X, cov=cov, residuals=res, rms=float(np.sqrt(np.mean(res**2))),
+                         angles=intersection_angles(Ps, X), iterations=iterations)
+
+
+@dataclass(frozen=True, eq=False)
+class Intersection:
+    """Photogrammetric space intersection: ``X`` (N, 3), ``cov`` (N, 3, 3) (``sigma0^2 Qxx`` per point
+    when it has redundancy ``2V - 3 > 0``, else ``sigma^2 Qxx``), ``sigma0`` (N,), ``angles`` (N,)
+    radians, ``residuals`` (V, N, 2) observed minus computed."""
+
+    X: np.ndarray
+    cov: np.ndarray
+    sigma0: np.ndarray
+    angles: np.ndarray
+    residuals: np.ndarray
+
+    @property
+    def std(self) -> np.ndarray:
+        return np.sqrt(np.diagonal(self.cov, axis1=1, axis2=2))
+
+
+def space_intersection(xs, Ms, X0s, c, xp=0.0, yp=0.0, *, sigma: float = 1.0, max_iter: int = 20,
+                       min_angle: float = 1e-3) -> Intersection:
+    """Forward intersection of N points from V >= 2 oriented photos (collinearity, Wolf's ``M``).
+
+    Parameters
+    ----------
+    xs : V arrays (N, 2) of image coordinates (mm); Ms, X0s : the V exterior orientations
+    c, xp, yp : interior orientation (shared); sigma : image precision for points without redundancy
+    """
+    from .collinearity import photogrammetric_projection_matrix, project, project_jacobians
+    from .rotation import matrix_to_opk
+
+    if not (len(xs) == len(Ms) == len(X0s)):
+        raise ShapeError("xs, Ms and X0s must have one entry per photo.")
+    Ps = [photogrammetric_projection_matrix(M, X0, c, xp, yp) for M, X0 in zip(Ms, X0s, strict=True)]
+    X = triangulate_linear(Ps, xs, min_angle=min_angle)
+    V = len(xs)
+    xl = [_v.points(x, 2, "xs[i]", allow_single=False)[0] for x in xs]
+    N = len(X)
+    angs = [matrix_to_opk(M) for M in Ms]
+    for _ in range(max_iter):
+        Nm = np.zeros((N, 3, 3))
+        g = np.zeros((N, 3))
+        for k in range(V):
+            J = project_jacobians(X, angs[k], X0s[k], c, xp, yp)
+            r = xl[k] - J.xy
+            Nm += np.swapaxes(J.d_X, 1, 2) @ J.d_X
+            g += np.einsum("nij,ni->nj", J.d_X, r)
+        dX = np.linalg.solve(Nm, g[:, :, None])[:, :, 0]
+        X = X + dX
+        if np.abs(dX).max() < 1e-12 * (1 + np.abs(X).max()):
+            break
+    res = np.stack([xl[k] - project(X, Ms[k], X0s[k], c, xp, yp) for k in range(V)])
+    dof = 2 * V - 3
+    s0 = np.sqrt(np.sum(res**2, axis=(0, 2)) / dof) if dof > 0 else np.full(N, np.nan)
+    scale = (s0**2 if dof > 0 else np.full(N, sigma**2))[:, None, None]
+    return Intersection(X=X, cov=np.linalg.inv(Nm) * scale, sigma0=s0, angles=intersection_angles(Ps, X),
+                        residuals=res)
