@@ -252,10 +252,32 @@ def essential_5pt(x1, x2) -> list[np.ndarray]:
         v = V[:, k].real
         if abs(v[9]) < 1e-12:
             continue
-        xx, yy, zz = v[6] / v[9], v[7] / v[9], v[8] / v[9]
-        E = (xx * N[0] + yy * N[1] + zz * N[2] + N[3]).reshape(3, 3)
+        q = _polish_root(A, np.array([v[6] / v[9], v[7] / v[9], v[8] / v[9]]))
+        E = (q[0] * N[0] + q[1] * N[1] + q[2] * N[2] + N[3]).reshape(3, 3)
         out.append(_sign_norm(E))
     return out
+
+
+_EXP = np.array(_MONO, dtype=float)  # (20, 3) exponents
+
+
+def _polish_root(A, q, iters: int = 3):
+    """Gauss-Newton on the ten cubics ``A m(x, y, z) = 0`` (the eigenvector loses digits)."""
+    for _ in range(iters):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m = np.prod(q[None, :] ** _EXP, axis=1)
+            dm = np.empty((20, 3))
+            for j in range(3):
+                e = _EXP.copy()
+                coef = e[:, j].copy()
+                e[:, j] = np.maximum(e[:, j] - 1, 0)
+                dm[:, j] = coef * np.prod(q[None, :] ** e, axis=1)
+        r = A @ m
+        step = np.linalg.lstsq(A @ dm, -r, rcond=None)[0]
+        if not np.all(np.isfinite(step)):
+            break
+        q = q + step
+    return q
 
 
 def essential_matrix(x1n, x2n) -> np.ndarray:

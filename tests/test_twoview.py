@@ -70,7 +70,7 @@ def test_five_point_contains_the_truth(seed):
     assert min(_same(E, skew(t) @ R) for E in sols) < 1e-7
     for E in sols:  # every solution is an essential matrix through the five points
         s = np.linalg.svd(E, compute_uv=False)
-        assert s[2] < 1e-6 and abs(s[0] - s[1]) < 1e-6  # measured over 3000 seeds: <= 1.2e-7
+        assert s[2] < 1e-10 and abs(s[0] - s[1]) < 1e-10  # roots are Newton-polished: ~1e-16 measured
         h1, h2 = np.c_[x1, np.ones(5)], np.c_[x2, np.ones(5)]
         assert np.abs(np.einsum("ni,ij,nj->n", h2, E, h1)).max() < 1e-9
 
