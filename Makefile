@@ -38,7 +38,8 @@ release: setup
 	@for d in exercises/ex*/; do $(VENV)/bin/photokit release $$d --out release/$$(basename $$d) || exit 1; done
 
 bench: setup
-	$(PY) benchmarks/rotation_projection.py
+	$(PY) benchmarks/foundation.py
+	$(PY) benchmarks/bal.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build *.egg-info release

@@ -8,6 +8,7 @@ Sub-commands:
 * ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
+* ``photokit adjust FILE [--json OUT]`` -- bundle adjustment of a BAL problem.
 """
 
 from __future__ import annotations
@@ -150,6 +151,30 @@ def _package(args) -> int:
     return 0
 
 
+def _adjust(args) -> int:
+    import json
+    from pathlib import Path
+
+    from .bundle import solve
+    from .errors import ShapeError
+    from .io import read_bal
+
+    path = Path(args.path)
+    if path.is_dir():
+        raise ShapeError(f"{path} is a folder: photokit adjust reads BAL files for now (DBAT project folders are "
+                         "the next step of the bundle issue).")
+    problem = read_bal(path)
+    res = solve(problem, method=args.method, max_iter=args.max_iter)
+    print(res)
+    out = {"file": str(path), "cameras": len(problem.cameras), "points": len(problem.points),
+           "observations": problem.n_obs, "initial_cost": res.initial_cost, "final_cost": res.final_cost,
+           "iterations": res.iterations, "seconds": round(res.seconds, 3), "converged": res.converged,
+           "message": res.message, "method": res.method}
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -171,6 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="output folder")
     g.add_argument("--jobs", type=int, default=1, help="notebooks graded at once in folder mode (default 1)")
     g.set_defaults(func=_grade)
+    a = sub.add_parser("adjust", help="bundle-adjust a BAL problem file; --json writes the costs and timing")
+    a.add_argument("path", help="a BAL file (.txt, .bz2 or .gz)")
+    a.add_argument("--json", help="write initial_cost, final_cost, iterations, seconds to this file")
+    a.add_argument("--method", default="lm", choices=["lm", "gn", "gn-armijo"])
+    a.add_argument("--max-iter", type=int, default=100)
+    a.set_defaults(func=_adjust)
     k = sub.add_parser("package", help="build a Gradescope autograder zip")
     k.add_argument("exercise", help="exercise folder")
     k.add_argument("--out", required=True, help="zip file (or folder to put <id>_autograder.zip in)")

@@ -1,0 +1,10 @@
+"""Bundle block adjustment (chapter 06): problem, camera models, Schur-complement solver.
+
+>>> import numpy as np
+>>> from photokit.bundle import BALModel, Problem, solve
+"""
+
+from .models import BALModel, CollinearityModel, rotvec_point_jacobian
+from .solver import BundleResult, Problem, cost, solve
+
+__all__ = ["BALModel", "CollinearityModel", "rotvec_point_jacobian", "Problem", "BundleResult", "solve", "cost"]

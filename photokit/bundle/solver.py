@@ -1,0 +1,398 @@
+r"""The bundle problem and its Schur-complement solver (chapter 06).
+
+The normal equations of the linearised bundle, with camera-side unknowns ``c`` and points ``p``
+(Schindler eqs. 30-32),
+
+.. math::
+    \begin{bmatrix} U & W \\ W^\top & V \end{bmatrix}
+    \begin{bmatrix} \delta c \\ \delta p \end{bmatrix} =
+    \begin{bmatrix} g_c \\ g_p \end{bmatrix},
+
+have a block-diagonal ``V`` (one 3x3 block per point), so the points are eliminated -- the *reduced
+camera system* ``(U - W V^{-1} W^\top)\,\delta c = g_c - W V^{-1} g_p`` -- solved by Cholesky,
+and the points recovered by back-substitution ``\delta p = V^{-1}(g_p - W^\top \delta c)``.
+Everything is assembled from per-observation blocks with vectorised numpy.
+
+Damping: Levenberg-Marquardt adds ``lambda diag`` to ``U`` and ``V`` (the free network of the CRO
+paper is solved this way); Gauss-Newton (``lambda = 0``) and Gauss-Newton with an Armijo line
+search are there for the damping comparison of Borlin & Grussenmeyer.  Without damping, a datum
+defect (no control, nothing fixed) makes the reduced system singular: this is reported as
+:class:`~photokit.errors.DatumDefectError`, saying which datum to choose.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConvergenceError, DatumDefectError, ShapeError
+
+__all__ = ["Problem", "BundleResult", "solve", "cost"]
+
+
+@dataclass
+class Problem:
+    """A bundle problem.
+
+    Attributes
+    ----------
+    model : camera model (:class:`~photokit.bundle.models.BALModel`, :class:`CollinearityModel`)
+    cameras : (n_images, model.n_params) camera-side parameters (one row per image)
+    points : (n_points, 3) object points
+    cam_idx, pt_idx : (n_obs,) image and point of each observation
+    obs : (n_obs, 2) measured image coordinates
+    sigma : (n_obs,) standard deviation of each image coordinate (1 if None)
+    camera_of_image : (n_images,) camera (interior orientation) of each image, for models that use it
+    fixed_params : (n_images, n_params) bool, parameters held fixed
+    fixed_points : (n_points,) bool, points held fixed (fixed control)
+    prior_points : indices of points with a prior (weighted control); ``prior_X`` (k, 3) and
+        ``prior_sigma`` (k, 3)
+    """
+
+    model: object
+    cameras: np.ndarray
+    points: np.ndarray
+    cam_idx: np.ndarray
+    pt_idx: np.ndarray
+    obs: np.ndarray
+    sigma: np.ndarray | None = None
+    camera_of_image: np.ndarray | None = None
+    fixed_params: np.ndarray | None = None
+    fixed_points: np.ndarray | None = None
+    prior_points: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    prior_X: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    prior_sigma: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def __post_init__(self):
+        self.cameras = np.array(self.cameras, dtype=float)
+        self.points = np.array(self.points, dtype=float)
+        self.cam_idx = np.asarray(self.cam_idx, dtype=np.int64)
+        self.pt_idx = np.asarray(self.pt_idx, dtype=np.int64)
+        self.obs = np.asarray(self.obs, dtype=float)
+        n_img, n_pt, n = len(self.cameras), len(self.points), len(self.obs)
+        pc = self.model.n_params
+        if self.cameras.shape != (n_img, pc):
+            raise ShapeError(f"cameras must be (n_images, {pc}) for this model, got {self.cameras.shape}.")
+        if self.points.ndim != 2 or self.points.shape[1] != 3:
+            raise ShapeError(f"points must be (n_points, 3), got {self.points.shape}.")
+        if self.obs.shape != (n, 2) or self.cam_idx.shape != (n,) or self.pt_idx.shape != (n,):
+            raise ShapeError("obs (n, 2), cam_idx (n,) and pt_idx (n,) must describe the same n observations.")
+        if n and (self.cam_idx.min() < 0 or self.cam_idx.max() >= n_img or self.pt_idx.min() < 0
+                  or self.pt_idx.max() >= n_pt):
+            raise ShapeError("an observation refers to an image or point that does not exist.")
+        for name, arr in (("cameras", self.cameras), ("points", self.points), ("obs", self.obs)):
+            if not np.all(np.isfinite(arr)):
+                raise ShapeError(f"{name} holds NaN/inf values; repair or remove them first.")
+        self.sigma = np.ones(n) if self.sigma is None else np.broadcast_to(np.asarray(self.sigma, float), (n,)).copy()
+        if np.any(self.sigma <= 0):
+            raise ShapeError("sigma must be positive for every observation.")
+        self.fixed_params = (np.zeros((n_img, pc), bool) if self.fixed_params is None
+                             else np.asarray(self.fixed_params, bool).reshape(n_img, pc))
+        self.fixed_points = (np.zeros(n_pt, bool) if self.fixed_points is None
+                             else np.asarray(self.fixed_points, bool).reshape(n_pt))
+        self.prior_points = np.asarray(self.prior_points, dtype=np.int64).reshape(-1)
+        self.prior_X = np.asarray(self.prior_X, float).reshape(-1, 3)
+        self.prior_sigma = np.asarray(self.prior_sigma, float).reshape(-1, 3)
+        counts = np.bincount(self.pt_idx, minlength=n_pt)
+        free_unseen = np.flatnonzero((counts == 0) & ~self.fixed_points & ~np.isin(np.arange(n_pt), self.prior_points))
+        if free_unseen.size:
+            raise ShapeError(f"{free_unseen.size} point(s) have no observation (first: {int(free_unseen[0])}); "
+                             "remove them or fix them.")
+
+    @property
+    def n_obs(self) -> int:
+        return len(self.obs)
+
+    @property
+    def n_unknowns(self) -> int:
+        return int((~self.fixed_params).sum() + 3 * (~self.fixed_points).sum())
+
+    @property
+    def redundancy(self) -> int:
+        return int(2 * self.n_obs + 3 * len(self.prior_points) - self.n_unknowns)
+
+    def evaluate(self, cameras=None, points=None, *, jacobians=True):
+        cameras = self.cameras if cameras is None else cameras
+        points = self.points if points is None else points
+        kw = {}
+        if self.camera_of_image is not None:
+            kw["camera"] = np.asarray(self.camera_of_image)[self.cam_idx]
+        return self.model.evaluate(cameras[self.cam_idx], points[self.pt_idx], jacobians=jacobians, **kw)
+
+
+def cost(problem: Problem, cameras=None, points=None) -> float:
+    """``0.5 * sum((r / sigma)^2)`` over image residuals and point priors (the BAL/Ceres convention)."""
+    uv, _, _ = problem.evaluate(cameras, points, jacobians=False)
+    r = (problem.obs - uv) / problem.sigma[:, None]
+    c = 0.5 * float(np.sum(r * r))
+    if len(problem.prior_points):
+        pts = problem.points if points is None else points
+        d = (problem.prior_X - pts[problem.prior_points]) / problem.prior_sigma
+        c += 0.5 * float(np.sum(d * d))
+    return c
+
+
+@dataclass(frozen=True, eq=False)
+class BundleResult:
+    """Result of :func:`solve`: the adjusted parameters and how the adjustment went.
+
+    ``sigma0`` is the root of the reference variance ``sqrt(v'Pv / r)`` (CRO eq. 9, with the weights
+    of the observations); ``history`` holds one dict per iteration (cost, lambda, step, accepted).
+    """
+
+    cameras: np.ndarray
+    points: np.ndarray
+    initial_cost: float
+    final_cost: float
+    sigma0: float
+    redundancy: int
+    n_unknowns: int
+    iterations: int
+    converged: bool
+    message: str
+    history: tuple
+    seconds: float
+    method: str
+    reduced: np.ndarray | None = None  # the reduced normal matrix (free camera-side params) at the solution
+
+    def __str__(self):
+        return (f"bundle adjustment ({self.method}): {self.iterations} iterations, "
+                f"{'converged' if self.converged else 'NOT converged'} ({self.message})\n"
+                f"  cost {self.initial_cost:.6g} -> {self.final_cost:.6g} (0.5 sum (r/sigma)^2); "
+                f"sigma0 = {self.sigma0:.6g}, redundancy {self.redundancy}, {self.n_unknowns} unknowns; "
+                f"{self.seconds:.2f} s")
+
+
+class _Structure:
+    """Index bookkeeping computed once per problem."""
+
+    def __init__(self, p: Problem):
+        import scipy.sparse as sp
+
+        self.sp = sp
+        pc = p.model.n_params
+        self.pc = pc
+        n_img, n_pt = len(p.cameras), len(p.points)
+        self.nc = n_img * pc
+        self.free_c = np.flatnonzero(~p.fixed_params.ravel())
+        self.cols = p.cam_idx[:, None] * pc + np.arange(pc)[None, :]  # (n, pc)
+        self.free_pt = ~p.fixed_points
+        self.obs_free_pt = self.free_pt[p.pt_idx]
+        self.n_pt = n_pt
+        o = np.flatnonzero(self.obs_free_pt)
+        self.o = o
+        # sparse pattern of W: rows = camera-side columns, cols = 3 * point + k
+        rows = np.repeat(self.cols[o], 3, axis=1)  # (m, pc*3)
+        colsW = (3 * p.pt_idx[o])[:, None, None] + np.arange(3)[None, None, :]
+        colsW = np.broadcast_to(colsW, (len(o), pc, 3)).reshape(len(o), pc * 3)
+        self.W_rows = rows.ravel()
+        self.W_cols = colsW.ravel()
+        # U scatter indices
+        self.U_flat = (self.cols[:, :, None] * self.nc + self.cols[:, None, :]).ravel()
+        self.V_flat = ((p.pt_idx[:, None, None] * 9) + np.arange(9).reshape(1, 3, 3)).ravel()
+        self.gp_flat = ((p.pt_idx[:, None] * 3) + np.arange(3)[None, :]).ravel()
+
+
+def _assemble(p: Problem, st: _Structure, cameras, points):
+    uv, Jc, JX = p.evaluate(cameras, points)
+    s = 1.0 / p.sigma
+    r = (p.obs - uv) * s[:, None]
+    Jc = Jc * s[:, None, None]
+    JX = JX * s[:, None, None]
+    Jc = Jc * (~p.fixed_params[p.cam_idx])[:, None, :]  # fixed parameters do not move
+    U = np.bincount(st.U_flat, weights=np.einsum("nki,nkj->nij", Jc, Jc).ravel(), minlength=st.nc * st.nc)
+    U = U.reshape(st.nc, st.nc)
+    gc = np.bincount(st.cols.ravel(), weights=np.einsum("nki,nk->ni", Jc, r).ravel(), minlength=st.nc)
+    m = st.obs_free_pt
+    V = np.bincount(st.V_flat.reshape(-1, 9)[m].ravel(), weights=np.einsum("nki,nkj->nij", JX[m], JX[m]).ravel(),
+                    minlength=9 * st.n_pt).reshape(st.n_pt, 3, 3)
+    gp = np.bincount(st.gp_flat.reshape(-1, 3)[m].ravel(), weights=np.einsum("nki,nk->ni", JX[m], r[m]).ravel(),
+                     minlength=3 * st.n_pt).reshape(st.n_pt, 3)
+    if len(p.prior_points):
+        w = 1.0 / p.prior_sigma**2
+        idx = p.prior_points
+        d = np.arange(3)
+        np.add.at(V, (idx[:, None], d[None, :], d[None, :]), w)
+        np.add.at(gp, idx, w * (p.prior_X - points[idx]))
+    W = np.einsum("nki,nkj->nij", Jc[st.o], JX[st.o])  # (m, pc, 3)
+    return r, U, gc, V, gp, W
+
+
+def _inv3(A):
+    """Batched inverse of 3x3 blocks (closed form)."""
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 0], A[:, 1, 1], A[:, 1, 2]
+    g, h, i = A[:, 2, 0], A[:, 2, 1], A[:, 2, 2]
+    co = np.empty_like(A)
+    co[:, 0, 0], co[:, 0, 1], co[:, 0, 2] = e * i - f * h, c * h - b * i, b * f - c * e
+    co[:, 1, 0], co[:, 1, 1], co[:, 1, 2] = f * g - d * i, a * i - c * g, c * d - a * f
+    co[:, 2, 0], co[:, 2, 1], co[:, 2, 2] = d * h - e * g, b * g - a * h, a * e - b * d
+    det = a * co[:, 0, 0] + b * co[:, 1, 0] + c * co[:, 2, 0]
+    return co / det[:, None, None], det
+
+
+def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
+    """Solve the damped normal equations by the Schur complement; return (dc, dp) or None."""
+    from scipy.linalg import LinAlgError, cho_factor, cho_solve
+
+    Ud = U.copy()
+    Vd = V.copy()
+    if lam > 0:
+        dU = np.diag(U).copy()
+        dV = np.diagonal(V, axis1=1, axis2=2).copy()
+        if marquardt:
+            Ud[np.diag_indices_from(Ud)] += lam * np.maximum(dU, 1e-12 * max(dU.max(), 1.0))
+            Vd[:, [0, 1, 2], [0, 1, 2]] += lam * np.maximum(dV, 1e-12)
+        else:
+            Ud[np.diag_indices_from(Ud)] += lam
+            Vd[:, [0, 1, 2], [0, 1, 2]] += lam
+    free = st.free_pt
+    Vinv = np.zeros_like(Vd)
+    Vi, det = _inv3(Vd[free])
+    if np.any(~(det > 0)):
+        return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
+    Vinv[free] = Vi
+    Y = np.einsum("mij,mjk->mik", W, Vinv[p.pt_idx[st.o]])  # (m, pc, 3)
+    shape = (st.nc, 3 * st.n_pt)
+    Ys = st.sp.csr_matrix((Y.ravel(), (st.W_rows, st.W_cols)), shape=shape)
+    Ws = st.sp.csr_matrix((W.ravel(), (st.W_rows, st.W_cols)), shape=shape)
+    S = Ud - (Ys @ Ws.T).toarray()
+    b = gc - Ys @ gp.ravel()
+    f = st.free_c
+    Sf = S[np.ix_(f, f)]
+    try:
+        cf = cho_factor(Sf, lower=True, check_finite=False)
+    except LinAlgError:
+        return None, "the reduced camera system is not positive definite"
+    dc = np.zeros(st.nc)
+    dc[f] = cho_solve(cf, b[f], check_finite=False)
+    t = (Ws.T @ dc).reshape(st.n_pt, 3)
+    dp = np.einsum("pij,pj->pi", Vinv, gp - t)
+    dp[~free] = 0.0
+    return (dc.reshape(-1, st.pc), dp, Sf), ""
+
+
+def solve(problem: Problem, *, method: str = "lm", max_iter: int = 100, ftol: float = 1e-10, xtol: float = 1e-12,
+          gtol: float = 1e-12, lambda0: float = 1e-4, damping: str = "marquardt", verbose: bool = False,
+          on_failure: str = "return") -> BundleResult:
+    """Adjust ``problem`` (its parameters are not modified; the result holds the new ones).
+
+    Parameters
+    ----------
+    method : ``"lm"``, ``"gn"`` or ``"gn-armijo"``
+    ftol : stop when the relative decrease of the cost is below ``ftol``
+    xtol : stop when the largest update, relative to the parameters' magnitude, is below ``xtol``
+    gtol : stop when the largest gradient component is below ``gtol`` times the cost
+    on_failure : ``"return"`` (flagged result) or ``"raise"`` (:class:`ConvergenceError`) when the
+        iteration cap is reached
+
+    Raises
+    ------
+    DatumDefectError : without damping the reduced system is singular (choose a datum)
+    """
+    if method not in ("lm", "gn", "gn-armijo"):
+        raise ShapeError(f"method must be 'lm', 'gn' or 'gn-armijo', got {method!r}.")
+    t0 = time.perf_counter()
+    st = _Structure(problem)
+    cams, pts = problem.cameras.copy(), problem.points.copy()
+    c0 = cost(problem, cams, pts)
+    cur = c0
+    lam = lambda0 if method == "lm" else 0.0
+    nu = 2.0
+    history = [{"iteration": 0, "cost": cur, "lambda": lam, "step": np.nan, "accepted": True}]
+    converged, message = False, f"iteration cap of {max_iter} reached"
+    it = 0
+    Sf = None
+    r, U, gc, V, gp, W = _assemble(problem, st, cams, pts)
+    for it in range(1, max_iter + 1):
+        grad = max(np.abs(gc[st.free_c]).max(initial=0.0), np.abs(gp[st.free_pt]).max(initial=0.0))
+        if grad <= gtol * max(cur, 1e-300):
+            converged, message = True, f"gradient below gtol = {gtol:g}"
+            it -= 1
+            break
+        while True:
+            out, why = _step(problem, st, U, gc, V, gp, W, lam, damping == "marquardt")
+            if out is None:
+                if method != "lm":
+                    raise DatumDefectError(
+                        f"{why} at iteration {it} without damping: the block has a datum defect or an undetermined "
+                        "unknown. Choose a datum -- fix or weight control points (7 or more coordinates), fix the "
+                        "pose of one image and one more coordinate, or use method='lm' for a free network."
+                    )
+                lam = max(lam * nu, 1e-8)
+                nu *= 2
+                if lam > 1e16:
+                    raise ConvergenceError("Levenberg-Marquardt: the damped system stayed singular (lambda > 1e16).")
+                continue
+            dc, dp, Sf = out
+            t = 1.0
+            new_c, new_p = cams + dc, pts + dp
+            new_cost = cost(problem, new_c, new_p)
+            if method == "gn-armijo":
+                slope = -float(gc @ dc.ravel() + gp[st.free_pt].ravel() @ dp[st.free_pt].ravel())
+                while not (np.isfinite(new_cost) and new_cost <= cur + 1e-4 * t * slope) and t > 1e-10:
+                    t *= 0.5
+                    new_c, new_p = cams + t * dc, pts + t * dp
+                    new_cost = cost(problem, new_c, new_p)
+            if method != "lm":
+                accepted = bool(np.isfinite(new_cost))
+                break
+            # gain ratio against the decrease the damped linear model predicts
+            pred = 0.5 * float(dc.ravel() @ gc + dp.ravel() @ gp.ravel()) + 0.5 * _damped_term(U, V, dc, dp, lam,
+                                                                                               damping)
+            rho = (cur - new_cost) / pred if pred > 0 else -1.0
+            if np.isfinite(new_cost) and rho > 0:
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                accepted = True
+                break
+            history.append({"iteration": it, "cost": new_cost, "lambda": lam, "step": float(np.abs(dc).max()),
+                            "accepted": False})
+            if pred <= 1e-15 * cur:
+                accepted = False
+                break
+            lam *= nu
+            nu *= 2.0
+            if lam > 1e16:
+                accepted = False
+                break
+        if not accepted:
+            converged, message = True, "no step decreases the cost beyond rounding (converged)"
+            break
+        step = max(np.abs(t * dc).max(initial=0.0), np.abs(t * dp).max(initial=0.0))
+        scale = max(np.abs(cams).max(initial=0.0), np.abs(pts).max(initial=0.0), 1.0)
+        dcost = cur - new_cost
+        cams, pts, cur = new_c, new_p, new_cost
+        history.append({"iteration": it, "cost": cur, "lambda": lam, "step": step, "accepted": True})
+        if verbose:
+            print(f"iteration {it:3d}: cost {cur:.10g}, lambda {lam:.3g}, step {step:.3g}")
+        if not np.isfinite(cur):
+            raise ConvergenceError(f"the bundle diverged at iteration {it}: the cost is not finite.")
+        r, U, gc, V, gp, W = _assemble(problem, st, cams, pts)
+        if abs(dcost) <= ftol * max(cur, 1e-300):
+            converged, message = True, f"relative cost change below ftol = {ftol:g}"
+            break
+        if step <= xtol * scale:
+            converged, message = True, f"parameter change below xtol = {xtol:g}"
+            break
+    if not converged and on_failure == "raise":
+        raise ConvergenceError(f"bundle adjustment did not converge: {message} (cost {cur:.6g}).")
+    red = problem.redundancy
+    sigma0 = float(np.sqrt(2 * cur / red)) if red > 0 else float("nan")
+    return BundleResult(cameras=cams, points=pts, initial_cost=c0, final_cost=cur, sigma0=sigma0, redundancy=red,
+                        n_unknowns=problem.n_unknowns, iterations=it, converged=converged, message=message,
+                        history=tuple(history), seconds=time.perf_counter() - t0,
+                        method={"lm": "Levenberg-Marquardt", "gn": "Gauss-Newton",
+                                "gn-armijo": "Gauss-Newton-Armijo"}[method], reduced=Sf)
+
+
+def _damped_term(U, V, dc, dp, lam, damping):
+    if lam == 0:
+        return 0.0
+    if damping == "marquardt":
+        dU = np.diag(U)
+        dV = np.diagonal(V, axis1=1, axis2=2)
+        return lam * float(np.sum(dU * dc.ravel() ** 2) + np.sum(dV * dp**2))
+    return lam * float(np.sum(dc**2) + np.sum(dp**2))

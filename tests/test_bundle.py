@@ -1,0 +1,234 @@
+"""photokit.bundle: camera-model Jacobians three ways, the Schur solver on synthetic blocks (exact,
+noise, datum, control), BAL files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from photokit import collinearity as col
+from photokit.bundle import BALModel, CollinearityModel, Problem, cost, solve
+from photokit.errors import DatumDefectError, ShapeError
+from photokit.io import read_bal, write_bal
+from photokit.rotation import opk_to_matrix
+
+from .conftest import central_diff
+
+BAL_DIR = Path(__file__).resolve().parent.parent / "photokit" / "datasets" / "bal"
+
+
+def _bal_batch(rng, n=7):
+    cam = np.column_stack([rng.normal(size=(n, 3)) * 0.3, rng.normal(size=(n, 3)), 500 + rng.normal(size=n) * 10,
+                           1e-2 * rng.normal(size=n), 1e-3 * rng.normal(size=n)])
+    X = rng.normal(size=(n, 3)) + [0, 0, -8]
+    return cam, X
+
+
+def test_bal_jacobians_central_differences(rng):
+    m = BALModel()
+    cam, X = _bal_batch(rng)
+    _, Jc, JX = m.evaluate(cam, X)
+    for i in range(len(X)):
+        fd_c = central_diff(lambda q, i=i: m.predict(q[None], X[i:i + 1])[0], cam[i])
+        fd_X = central_diff(lambda q, i=i: m.predict(cam[i:i + 1], q[None])[0], X[i])
+        np.testing.assert_allclose(Jc[i], fd_c, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(JX[i], fd_X, rtol=1e-6, atol=1e-6)
+
+
+def test_bal_jacobian_against_sympy(rng):
+    import sympy as sp
+
+    w = sp.Matrix(sp.symbols("w1:4"))
+    t = sp.Matrix(sp.symbols("t1:4"))
+    f, k1, k2 = sp.symbols("f k1 k2")
+    Xs = sp.Matrix(sp.symbols("X1:4"))
+    th = sp.sqrt(w.dot(w))
+    K = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / th
+    R = sp.eye(3) + sp.sin(th) * K + (1 - sp.cos(th)) * K * K
+    P = R * Xs + t
+    p = -sp.Matrix([P[0] / P[2], P[1] / P[2]])
+    q = p.dot(p)
+    uv = f * (1 + k1 * q + k2 * q**2) * p
+    params = [*w, *t, f, k1, k2]
+    J = sp.lambdify([*params, *Xs], uv.jacobian(sp.Matrix(params)), "numpy")
+    JXs = sp.lambdify([*params, *Xs], uv.jacobian(Xs), "numpy")
+    cam, X = _bal_batch(rng, 3)
+    _, Jc, JX = BALModel().evaluate(cam, X)
+    for i in range(3):
+        np.testing.assert_allclose(Jc[i], np.array(J(*cam[i], *X[i]), float), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(JX[i], np.array(JXs(*cam[i], *X[i]), float), rtol=1e-10, atol=1e-10)
+
+
+def test_bal_model_against_opencv(rng):
+    """BAL's p = -P/P_z is OpenCV's projection with the sign flipped: uv_BAL = -uv_cv (cx = cy = 0)."""
+    cv2 = pytest.importorskip("cv2")
+    cam, X = _bal_batch(rng, 5)
+    uv, Jc, _ = BALModel().evaluate(cam, X)
+    for i in range(5):
+        K = np.diag([cam[i, 6], cam[i, 6], 1.0])
+        dist = np.array([cam[i, 7], cam[i, 8], 0.0, 0.0])
+        u_cv, J_cv = cv2.projectPoints(X[i:i + 1], cam[i, :3], cam[i, 3:6], K, dist)
+        np.testing.assert_allclose(uv[i], -u_cv.ravel(), rtol=1e-10)
+        # OpenCV's Jacobian columns: rvec (3), tvec (3), fx, fy, cx, cy, k1, k2, p1, p2
+        np.testing.assert_allclose(Jc[i][:, :6], -J_cv[:, :6], rtol=1e-7, atol=1e-7)
+
+
+def test_collinearity_model_is_project_jacobians(rng):
+    cm = CollinearityModel(c=np.array([150.0, 35.0]), xp=np.array([0.1, 0.0]), yp=np.array([-0.2, 0.01]))
+    n = 6
+    pose = np.column_stack([rng.normal(size=(n, 3)) * 0.05, rng.normal(size=(n, 2)) * 10, 1000 + rng.normal(size=n)])
+    X = np.column_stack([rng.normal(size=(n, 2)) * 100, rng.normal(size=n)])
+    camera = np.array([0, 1, 0, 1, 1, 0])
+    xy, Jc, JX = cm.evaluate(pose, X, camera=camera)
+    for i in range(n):
+        k = camera[i]
+        J = col.project_jacobians(X[i:i + 1], pose[i, :3], pose[i, 3:], cm.c[k], cm.xp[k], cm.yp[k])
+        np.testing.assert_allclose(xy[i], J.xy[0], atol=1e-12)
+        np.testing.assert_allclose(Jc[i], J.d_eo[0], atol=1e-10)
+        np.testing.assert_allclose(JX[i], J.d_X[0], atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- synthetic blocks
+def _block(rng, noise=0.0, n_strips=2, per_strip=4, c=100.0):
+    """A small aerial block: strips of vertical photos, 60 % overlap, points on undulating ground."""
+    poses = []
+    for s in range(n_strips):
+        for k in range(per_strip):
+            a = 0.01 * rng.normal(size=3) + [0, 0, np.pi * s]
+            poses.append([*a, 400.0 * k, 600.0 * s, 1000.0 + 5 * rng.normal()])
+    poses = np.array(poses)
+    gx, gy = np.meshgrid(np.linspace(-300, 400 * (per_strip - 1) + 300, 12), np.linspace(-350, 600 * (n_strips - 1)
+                                                                                              + 350, 8))
+    X = np.column_stack([gx.ravel(), gy.ravel(), 30 * np.sin(gx.ravel() / 300) + 10 * rng.normal(size=gx.size)])
+    cam_idx, pt_idx, obs = [], [], []
+    half = 0.5 * 90.0  # 90 mm format
+    for i, q in enumerate(poses):
+        xy = col.project(X, opk_to_matrix(*q[:3]), q[3:], c, allow_behind=True)
+        vis = np.all(np.abs(xy) < half, axis=1)
+        cam_idx += [i] * int(vis.sum())
+        pt_idx += list(np.flatnonzero(vis))
+        obs.append(xy[vis])
+    obs = np.vstack(obs) + noise * rng.normal(size=(len(cam_idx), 2))
+    seen = np.bincount(pt_idx, minlength=len(X))
+    keep = seen >= 2
+    remap = -np.ones(len(X), int)
+    remap[keep] = np.arange(keep.sum())
+    sel = keep[np.array(pt_idx)]
+    return poses, X[keep], np.array(cam_idx)[sel], remap[np.array(pt_idx)[sel]], obs[sel]
+
+
+def _problem(poses, X, cam_idx, pt_idx, obs, rng, *, perturb=True, sigma=None, **kw):
+    cams = poses + (np.concatenate([[0.01] * 3, [5.0] * 3]) * rng.normal(size=poses.shape) if perturb else 0)
+    pts = X + (3.0 * rng.normal(size=X.shape) if perturb else 0)
+    model = CollinearityModel(c=np.array([100.0]), xp=np.array([0.0]), yp=np.array([0.0]))
+    return Problem(model=model, cameras=cams, points=pts, cam_idx=cam_idx, pt_idx=pt_idx, obs=obs, sigma=sigma, **kw)
+
+
+def _control(X, rng, k=6):
+    return rng.choice(len(X), k, replace=False)
+
+
+def test_exact_block_recovers_the_truth():
+    rng = np.random.default_rng(1)
+    poses, X, ci, pi, obs = _block(rng)
+    ctrl = _control(X, rng)
+    fixed = np.zeros(len(X), bool)
+    fixed[ctrl] = True
+    p = _problem(poses, X, ci, pi, obs, rng, fixed_points=fixed)
+    p.points[ctrl] = X[ctrl]  # fixed control at its true coordinates
+    for method in ("lm", "gn"):
+        r = solve(p, method=method, max_iter=50)
+        assert r.converged
+        np.testing.assert_allclose(r.cameras, poses, atol=1e-8 * 1000)
+        np.testing.assert_allclose(r.points, X, atol=1e-7)
+        assert r.final_cost < 1e-16
+
+
+def test_noise_sigma0_matches_the_simulated_noise():
+    """Over several noisy blocks (r ~ 125 each) the mean of sigma0^2 is 1 within its spread (+-0.045)."""
+    s2 = []
+    for seed in range(2, 10):
+        rng = np.random.default_rng(seed)
+        poses, X, ci, pi, obs = _block(rng, noise=0.005)
+        ctrl = _control(X, rng, 8)
+        p = _problem(poses, X, ci, pi, obs, rng, sigma=0.005, prior_points=ctrl, prior_X=X[ctrl],
+                     prior_sigma=np.full((8, 3), 0.005))
+        r = solve(p)
+        assert r.converged
+        assert r.redundancy == 2 * len(obs) + 24 - (6 * len(poses) + 3 * len(X))
+        s2.append(r.sigma0**2)
+        if seed == 2:
+            assert solve(p, method="gn").sigma0 == pytest.approx(r.sigma0, rel=1e-9)
+    assert 0.85 < np.mean(s2) < 1.15, s2
+
+
+def test_datum_defect_is_reported_and_free_network_is_damped():
+    rng = np.random.default_rng(3)
+    poses, X, ci, pi, obs = _block(rng)
+    p = _problem(poses, X, ci, pi, obs, rng)
+    with pytest.raises(DatumDefectError, match="datum"):
+        solve(p, method="gn")
+    r = solve(p, method="lm", max_iter=200)  # free network: the damping chooses one of the solutions
+    assert r.final_cost < 1e-10
+    # the reduced system at the solution has the 7-parameter similarity as its null space
+    ev = np.linalg.eigvalsh(r.reduced)
+    assert np.sum(ev < 1e-9 * ev.max()) >= 6
+
+
+def test_fixed_camera_parameters_stay_fixed():
+    rng = np.random.default_rng(4)
+    poses, X, ci, pi, obs = _block(rng)
+    fixedp = np.zeros(poses.shape, bool)
+    fixedp[0] = True
+    fixedp[1, 3] = True
+    p = _problem(poses, X, ci, pi, obs, rng, fixed_params=fixedp)
+    p.cameras[0] = poses[0]
+    p.cameras[1, 3] = poses[1, 3]
+    r = solve(p, method="gn", max_iter=50)  # one image and one coordinate fixed: a datum
+    np.testing.assert_array_equal(r.cameras[0], poses[0])
+    assert r.cameras[1, 3] == poses[1, 3]
+    np.testing.assert_allclose(r.points, X, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------- BAL
+def test_bal_round_trip_and_adjustment(tmp_path):
+    p = read_bal(BAL_DIR / "problem-49-7776-pre.txt")
+    assert (len(p.cameras), len(p.points), p.n_obs) == (49, 7776, 31843)
+    out = tmp_path / "copy.txt"
+    write_bal(out, p)
+    q = read_bal(out)
+    np.testing.assert_array_equal(q.cameras, p.cameras)
+    np.testing.assert_array_equal(q.obs, p.obs)
+    assert cost(q) == pytest.approx(cost(p))
+    r = solve(p, max_iter=8)
+    assert r.final_cost < 0.05 * r.initial_cost
+    assert all(h2["cost"] <= h1["cost"] for h1, h2 in zip(
+        [h for h in r.history if h["accepted"]], [h for h in r.history if h["accepted"]][1:], strict=False))
+
+
+def test_bad_inputs():
+    m = BALModel()
+    with pytest.raises(ShapeError, match="n_images, 9"):
+        Problem(model=m, cameras=np.zeros((2, 6)), points=np.zeros((1, 3)), cam_idx=[0], pt_idx=[0], obs=[[0, 0]])
+    with pytest.raises(ShapeError, match="does not exist"):
+        Problem(model=m, cameras=np.zeros((1, 9)), points=np.zeros((1, 3)), cam_idx=[1], pt_idx=[0], obs=[[0, 0]])
+    with pytest.raises(ShapeError, match="NaN"):
+        Problem(model=m, cameras=np.zeros((1, 9)), points=np.full((1, 3), np.nan), cam_idx=[0], pt_idx=[0],
+                obs=[[0, 0]])
+    with pytest.raises(ShapeError, match="no observation"):
+        Problem(model=m, cameras=np.zeros((1, 9)), points=np.zeros((2, 3)), cam_idx=[0], pt_idx=[0], obs=[[0, 0]])
+
+
+def test_cli_adjust_bal(tmp_path):
+    import json
+
+    from photokit.cli import main
+
+    out = tmp_path / "r.json"
+    path = BAL_DIR / "trafalgar-21-11315-psba-nodist.txt"
+    assert main(["adjust", str(path), "--json", str(out), "--max-iter", "5"]) == 0
+    d = json.loads(out.read_text())
+    assert d["cameras"] == 21 and d["final_cost"] < 1e-2 * d["initial_cost"]
+    assert {"initial_cost", "final_cost", "iterations", "seconds"} <= set(d)
