@@ -172,9 +172,10 @@ def test_datum_defect_is_reported_and_free_network_is_damped():
         solve(p, method="gn")
     r = solve(p, method="lm", max_iter=200)  # free network: the damping chooses one of the solutions
     assert r.final_cost < 1e-10
-    # the reduced system at the solution has the 7-parameter similarity as its null space
-    ev = np.linalg.eigvalsh(r.reduced)
-    assert np.sum(ev < 1e-9 * ev.max()) >= 6
+    # the undamped reduced system at the solution has the 7-parameter similarity as its null space
+    d = np.sqrt(np.diag(r.reduced))
+    ev = np.linalg.eigvalsh(r.reduced / np.outer(d, d))
+    assert np.sum(ev < 1e-10 * ev.max()) == 7 and ev[7] > 1e-8 * ev.max()
 
 
 def test_fixed_camera_parameters_stay_fixed():
@@ -232,3 +233,44 @@ def test_cli_adjust_bal(tmp_path):
     d = json.loads(out.read_text())
     assert d["cameras"] == 21 and d["final_cost"] < 1e-2 * d["initial_cost"]
     assert {"initial_cost", "final_cost", "iterations", "seconds"} <= set(d)
+
+
+def test_precision_from_the_reduced_system_equals_the_dense_inverse():
+    from photokit.bundle import design_matrix, precision, report
+
+    rng = np.random.default_rng(2)
+    poses, X, ci, pi, obs = _block(rng, noise=0.005)
+    ctrl = _control(X, rng, 8)
+    p = _problem(poses, X, ci, pi, obs, rng, sigma=0.005, prior_points=ctrl, prior_X=X[ctrl],
+                 prior_sigma=np.full((8, 3), 0.005))
+    r = solve(p)
+    pr = precision(p, r)
+    J = design_matrix(p, r.cameras, r.points).toarray()
+    assert J.shape == (2 * len(obs), p.cameras.size + 3 * len(X))
+    N = J.T @ J
+    nc = p.cameras.size
+    for k in ctrl:
+        N[nc + 3 * k:nc + 3 * k + 3, nc + 3 * k:nc + 3 * k + 3] += np.eye(3) / 0.005**2
+    C = r.sigma0**2 * np.linalg.inv(N)
+    np.testing.assert_allclose(pr.cov_full, C[:nc, :nc], rtol=1e-8, atol=1e-12 * np.abs(C).max())
+    for i in range(len(X)):
+        np.testing.assert_allclose(pr.cov_points[i], C[nc + 3 * i:nc + 3 * i + 3, nc + 3 * i:nc + 3 * i + 3],
+                                   rtol=1e-8, atol=1e-14)
+    rep = report(p, r)
+    assert rep.rays.min() >= 2 and np.all(rep.angles > np.deg2rad(5))
+    # a near-vertical photo: phi ~ X0 and omega ~ Y0 are highly correlated
+    pairs = {(a.split("[")[0], b.split("[")[0]) for a, b, _ in rep.high_correlations}
+    assert ("phi", "X0") in pairs or ("omega", "Y0") in pairs
+    assert "bundle adjustment report" in str(rep)
+
+
+def test_precision_of_a_free_network_is_refused():
+    from photokit.bundle import precision, report
+
+    rng = np.random.default_rng(3)
+    poses, X, ci, pi, obs = _block(rng)
+    p = _problem(poses, X, ci, pi, obs, rng)
+    r = solve(p, max_iter=100)
+    with pytest.raises(DatumDefectError, match="datum"):
+        precision(p, r)
+    assert report(p, r).precision is None

@@ -5,6 +5,8 @@
 """
 
 from .models import BALModel, CollinearityModel, rotvec_point_jacobian
+from .report import Precision, Report, design_matrix, precision, report
 from .solver import BundleResult, Problem, cost, solve
 
-__all__ = ["BALModel", "CollinearityModel", "rotvec_point_jacobian", "Problem", "BundleResult", "solve", "cost"]
+__all__ = ["BALModel", "CollinearityModel", "rotvec_point_jacobian", "Problem", "BundleResult", "solve", "cost",
+           "precision", "Precision", "report", "Report", "design_matrix"]

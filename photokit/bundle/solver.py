@@ -155,7 +155,7 @@ class BundleResult:
     history: tuple
     seconds: float
     method: str
-    reduced: np.ndarray | None = None  # the reduced normal matrix (free camera-side params) at the solution
+    reduced: np.ndarray | None = None  # the undamped reduced normal matrix (free camera-side params) at the solution
 
     def __str__(self):
         return (f"bundle adjustment ({self.method}): {self.iterations} iterations, "
@@ -233,6 +233,22 @@ def _inv3(A):
     return co / det[:, None, None], det
 
 
+def _reduce(p, st, U, V, W):
+    """The reduced camera system ``S = U - W V^-1 W'`` (all camera-side columns), with ``V^-1`` and
+    the sparse ``Y = W V^-1`` and ``W``; ``None`` if a point block is singular."""
+    free = st.free_pt
+    Vinv = np.zeros_like(V)
+    Vi, det = _inv3(V[free])
+    if np.any(~(det > 0)):
+        return None
+    Vinv[free] = Vi
+    Y = np.einsum("mij,mjk->mik", W, Vinv[p.pt_idx[st.o]])  # (m, pc, 3)
+    shape = (st.nc, 3 * st.n_pt)
+    Ys = st.sp.csr_matrix((Y.ravel(), (st.W_rows, st.W_cols)), shape=shape)
+    Ws = st.sp.csr_matrix((W.ravel(), (st.W_rows, st.W_cols)), shape=shape)
+    return U - (Ys @ Ws.T).toarray(), Vinv, Ys, Ws
+
+
 def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
     """Solve the damped normal equations by the Schur complement; return (dc, dp) or None."""
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
@@ -248,17 +264,11 @@ def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
         else:
             Ud[np.diag_indices_from(Ud)] += lam
             Vd[:, [0, 1, 2], [0, 1, 2]] += lam
-    free = st.free_pt
-    Vinv = np.zeros_like(Vd)
-    Vi, det = _inv3(Vd[free])
-    if np.any(~(det > 0)):
+    red = _reduce(p, st, Ud, Vd, W)
+    if red is None:
         return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
-    Vinv[free] = Vi
-    Y = np.einsum("mij,mjk->mik", W, Vinv[p.pt_idx[st.o]])  # (m, pc, 3)
-    shape = (st.nc, 3 * st.n_pt)
-    Ys = st.sp.csr_matrix((Y.ravel(), (st.W_rows, st.W_cols)), shape=shape)
-    Ws = st.sp.csr_matrix((W.ravel(), (st.W_rows, st.W_cols)), shape=shape)
-    S = Ud - (Ys @ Ws.T).toarray()
+    S, Vinv, Ys, Ws = red
+    free = st.free_pt
     b = gc - Ys @ gp.ravel()
     f = st.free_c
     Sf = S[np.ix_(f, f)]
@@ -315,6 +325,11 @@ def solve(problem: Problem, *, method: str = "lm", max_iter: int = 100, ftol: fl
         while True:
             out, why = _step(problem, st, U, gc, V, gp, W, lam, damping == "marquardt")
             if out is None:
+                if method != "lm" and it > 1:
+                    raise ConvergenceError(
+                        f"{method}: {why} at iteration {it}, after {it - 1} undamped step(s) from the initial values "
+                        f"(cost {cur:.6g}): the iterations diverged. Use better initial values or method='lm'."
+                    )
                 if method != "lm":
                     raise DatumDefectError(
                         f"{why} at iteration {it} without damping: the block has a datum defect or an undetermined "
@@ -379,6 +394,9 @@ def solve(problem: Problem, *, method: str = "lm", max_iter: int = 100, ftol: fl
             break
     if not converged and on_failure == "raise":
         raise ConvergenceError(f"bundle adjustment did not converge: {message} (cost {cur:.6g}).")
+    # the undamped reduced system at the solution (its null space is the datum defect, if any)
+    reduced = _reduce(problem, st, U, V, W)
+    Sf = None if reduced is None else reduced[0][np.ix_(st.free_c, st.free_c)]
     red = problem.redundancy
     sigma0 = float(np.sqrt(2 * cur / red)) if red > 0 else float("nan")
     return BundleResult(cameras=cams, points=pts, initial_cost=c0, final_cost=cur, sigma0=sigma0, redundancy=red,
