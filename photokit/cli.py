@@ -8,7 +8,7 @@ Sub-commands:
 * ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
-* ``photokit adjust FILE [--json OUT]`` -- bundle adjustment of a BAL problem.
+* ``photokit adjust FILE|FOLDER [--json OUT]`` -- bundle adjustment of a BAL problem or a DBAT-style block.
 """
 
 from __future__ import annotations
@@ -155,21 +155,32 @@ def _adjust(args) -> int:
     import json
     from pathlib import Path
 
-    from .bundle import solve
-    from .errors import ShapeError
-    from .io import read_bal
+    from .bundle import report, solve
+    from .io import read_bal, read_dbat
 
     path = Path(args.path)
     if path.is_dir():
-        raise ShapeError(f"{path} is a folder: photokit adjust reads BAL files for now (DBAT project folders are "
-                         "the next step of the bundle issue).")
-    problem = read_bal(path)
-    res = solve(problem, method=args.method, max_iter=args.max_iter)
-    print(res)
-    out = {"file": str(path), "cameras": len(problem.cameras), "points": len(problem.points),
-           "observations": problem.n_obs, "initial_cost": res.initial_cost, "final_cost": res.final_cost,
-           "iterations": res.iterations, "seconds": round(res.seconds, 3), "converged": res.converged,
-           "message": res.message, "method": res.method}
+        pj = read_dbat(path)
+        res = solve(pj.problem, method=args.method, max_iter=args.max_iter)
+        rep = report(pj.problem, res, check_points=pj.check, check_X=pj.check_X)
+        print(rep)
+        out = {"folder": str(path), "sigma0": res.sigma0, "redundancy": res.redundancy, "iterations": res.iterations,
+               "seconds": round(res.seconds, 3), "converged": res.converged, "message": res.message,
+               "images": [{"id": int(i), "omega_deg": float(np.rad2deg(q[0])), "phi_deg": float(np.rad2deg(q[1])),
+                           "kappa_deg": float(np.rad2deg(q[2])), "X0": q[3:].tolist()}
+                          for i, q in zip(pj.image_ids, res.cameras, strict=True)],
+               "points": [{"id": int(i), "X": x.tolist()} for i, x in zip(pj.point_ids, res.points, strict=True)],
+               "check_points": [{"id": int(pj.point_ids[i]), "difference": d.tolist()}
+                                for i, d in zip(pj.check, rep.check_differences, strict=True)]
+               if rep.check_differences is not None else []}
+    else:
+        problem = read_bal(path)
+        res = solve(problem, method=args.method, max_iter=args.max_iter)
+        print(res)
+        out = {"file": str(path), "cameras": len(problem.cameras), "points": len(problem.points),
+               "observations": problem.n_obs, "initial_cost": res.initial_cost, "final_cost": res.final_cost,
+               "iterations": res.iterations, "seconds": round(res.seconds, 3), "converged": res.converged,
+               "message": res.message, "method": res.method}
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
@@ -196,9 +207,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="output folder")
     g.add_argument("--jobs", type=int, default=1, help="notebooks graded at once in folder mode (default 1)")
     g.set_defaults(func=_grade)
-    a = sub.add_parser("adjust", help="bundle-adjust a BAL problem file; --json writes the costs and timing")
-    a.add_argument("path", help="a BAL file (.txt, .bz2 or .gz)")
-    a.add_argument("--json", help="write initial_cost, final_cost, iterations, seconds to this file")
+    a = sub.add_parser("adjust", help="bundle-adjust a BAL file or a DBAT-style project folder (report printed)")
+    a.add_argument("path", help="a BAL file (.txt, .bz2 or .gz) or a folder with case.json (DBAT style)")
+    a.add_argument("--json", help="write the results (BAL: costs, iterations, seconds; block: sigma0, redundancy, "
+                                  "images, points) to this file")
     a.add_argument("--method", default="lm", choices=["lm", "gn", "gn-armijo"])
     a.add_argument("--max-iter", type=int, default=100)
     a.set_defaults(func=_adjust)

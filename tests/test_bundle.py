@@ -274,3 +274,29 @@ def test_precision_of_a_free_network_is_refused():
     with pytest.raises(DatumDefectError, match="datum"):
         precision(p, r)
     assert report(p, r).precision is None
+
+
+def test_dbat_strasbourg_block_from_scratch(tmp_path):
+    """DBAT's route: resection on control, intersection, then the bundle with weighted control and the
+    two check points free; the conventions of case.json give sigma0 ~ 1 with the stated weights."""
+    import json
+
+    from photokit.bundle import report
+    from photokit.cli import main
+    from photokit.io import read_dbat
+
+    folder = BAL_DIR.parent / "dbat_sxb"
+    pj = read_dbat(folder)
+    p = pj.problem
+    assert (len(p.cameras), len(pj.check)) == (5, 2) and len(p.prior_points) == 13
+    r = solve(p)
+    assert r.converged and 0.9 < r.sigma0 < 1.4
+    rep = report(p, r, check_points=pj.check, check_X=pj.check_X)
+    assert np.abs(rep.check_differences).max() < 1.0  # metres, at ~1:15 000 with 9 cm pixels
+    assert np.all(r.cameras[:, 5] > 1800)  # flying height above the ~140 m terrain
+    out = tmp_path / "sxb.json"
+    assert main(["adjust", str(folder), "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert {"sigma0", "redundancy", "iterations", "seconds", "images", "points"} <= set(d)
+    assert set(d["images"][0]) == {"id", "omega_deg", "phi_deg", "kappa_deg", "X0"}
+    assert d["redundancy"] == r.redundancy and len(d["points"]) == len(p.points)

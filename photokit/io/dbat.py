@@ -1,0 +1,150 @@
+"""DBAT-style project folders (``case.json`` + mark/smart points + control), as in ``shared/refdata``.
+
+A folder holds ``case.json`` (the camera, the pixel-to-image convention, the weights, the control
+mode and the check points), the image measurements (``id, image, u, v`` in pixels, origin at the
+top-left, v down) and the control file (``Id, Name, X, Y, Z, sigmaX, sigmaY, sigmaZ``).
+
+:func:`read_dbat` converts the pixels to photogrammetric image coordinates by the folder's rule
+(``x = u s - ppx``, ``y = -v s + ppy``), finds initial values the way DBAT does -- a space resection
+of every image on its control points, then a forward intersection of every other point -- and
+returns the :class:`~photokit.bundle.Problem` with the control weighted and the check points free.
+Only blocks with a known interior orientation are read for now (``estimate_interior`` empty).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..bundle import CollinearityModel, Problem
+from ..errors import ShapeError, TooFewPointsError
+
+__all__ = ["DBATProject", "read_dbat"]
+
+
+@dataclass(frozen=True, eq=False)
+class DBATProject:
+    """A DBAT project as a bundle problem, with the names and control bookkeeping.
+
+    ``point_ids`` / ``image_ids`` map rows to the folder's ids; ``control`` are the point rows with
+    control coordinates ``control_X``; ``check`` the rows of the check points (estimated free) with
+    their reference coordinates ``check_X``; ``dropped`` the ids of points seen in fewer than two
+    images (they cannot be intersected).
+    """
+
+    problem: Problem
+    image_ids: np.ndarray
+    point_ids: np.ndarray
+    control: np.ndarray
+    control_X: np.ndarray
+    check: np.ndarray
+    check_X: np.ndarray
+    dropped: np.ndarray
+    case: dict
+    pixel_size: float
+
+
+def _table(path: Path) -> np.ndarray:
+    rows = []
+    for ln in path.read_text().splitlines():
+        ln = ln.strip()
+        if not ln or ln.startswith("#"):
+            continue
+        rows.append([v.strip() for v in ln.split(",")])
+    return rows
+
+
+def read_dbat(folder) -> DBATProject:
+    """Read a DBAT-style folder and build the bundle problem with resection/intersection initial values."""
+    from ..resection import resect
+    from ..rotation import matrix_to_opk
+    from ..triangulation import space_intersection
+
+    folder = Path(folder)
+    case_path = folder / "case.json"
+    if not case_path.is_file():
+        raise ShapeError(f"{folder} is not a DBAT-style project folder (no case.json).")
+    case = json.loads(case_path.read_text())
+    adj = case.get("adjustment", {})
+    if adj.get("estimate_interior"):
+        raise ShapeError(f"{folder}: this project estimates the interior orientation ({adj['estimate_interior']}); "
+                         "self-calibration is not implemented yet in photokit.bundle.")
+    cam = case["camera"]
+    s = float(cam["pixel_size_mm"])
+    c, ppx, ppy = float(cam["c_mm"]), float(cam["ppx_mm"]), float(cam["ppy_mm"])
+    # observations
+    ids, imgs, uv, sig = [], [], [], []
+    for spec in adj["observations"]:
+        for r in _table(folder / spec["file"]):
+            ids.append(int(r[0]))
+            imgs.append(int(r[1]))
+            uv.append((float(r[2]), float(r[3])))
+            sig.append(float(spec["sigma_px"]) * s)
+    ids, imgs, uv, sig = np.array(ids), np.array(imgs), np.array(uv), np.array(sig)
+    xy = np.column_stack([uv[:, 0] * s - ppx, -uv[:, 1] * s + ppy])
+    # control
+    ctrl_rows = _table(folder / adj["control"]["file"])
+    ctrl = {int(r[0]): np.array([float(v) for v in r[2:8]]) for r in ctrl_rows}
+    check_ids = set(int(v) for v in adj.get("check_points", []))
+    # points seen in >= 2 images
+    image_ids = np.unique(imgs)
+    point_ids_all, counts = np.unique(ids, return_counts=True)
+    n_img_per_pt = {pid: len(set(imgs[ids == pid])) for pid in point_ids_all}
+    keep = np.array([n_img_per_pt[p] >= 2 for p in point_ids_all])
+    point_ids = point_ids_all[keep]
+    dropped = point_ids_all[~keep]
+    prow = {p: i for i, p in enumerate(point_ids)}
+    irow = {k: i for i, k in enumerate(image_ids)}
+    sel = np.isin(ids, point_ids)
+    cam_idx = np.array([irow[k] for k in imgs[sel]])
+    pt_idx = np.array([prow[p] for p in ids[sel]])
+    obs, sigma = xy[sel], sig[sel]
+    # initial values: resection of each image on its control points (check points excluded)
+    ctrl_use = [p for p in ctrl if p not in check_ids]
+    poses = np.zeros((len(image_ids), 6))
+    for k, img in enumerate(image_ids):
+        m = (imgs == img) & np.isin(ids, ctrl_use)
+        if m.sum() < 4:
+            raise TooFewPointsError(f"image {img} sees only {int(m.sum())} control points; DBAT's route (resection, "
+                                    "then intersection) needs 4. Give initial values another way.")
+        r = resect(xy[m], np.array([ctrl[p][:3] for p in ids[m]]), c)
+        poses[k] = np.r_[matrix_to_opk(r.M), r.X0]
+    # forward intersection, grouped by the set of images a point is seen in
+    from ..rotation import opk_to_matrix
+
+    Ms = [opk_to_matrix(*q[:3]) for q in poses]
+    X = np.zeros((len(point_ids), 3))
+    groups: dict = {}
+    for j in range(len(point_ids)):
+        key = tuple(sorted(set(cam_idx[pt_idx == j].tolist())))
+        groups.setdefault(key, []).append(j)
+    for key, members in groups.items():
+        members = np.array(members)
+        xs = []
+        for k in key:
+            rows = np.flatnonzero(cam_idx == k)
+            lookup = {int(pt_idx[r]): r for r in rows}
+            xs.append(obs[[lookup[int(j)] for j in members]])
+        X[members] = space_intersection(xs, [Ms[k] for k in key], [poses[k, 3:] for k in key], c, min_angle=0.0).X
+    control = np.array([prow[p] for p in ctrl_use if p in prow], dtype=int)
+    control_X = np.array([ctrl[point_ids[i]][:3] for i in control])
+    control_sig = np.array([ctrl[point_ids[i]][3:6] for i in control])
+    check = np.array([prow[p] for p in sorted(check_ids) if p in prow], dtype=int)
+    check_X = np.array([ctrl[point_ids[i]][:3] for i in check]).reshape(-1, 3)
+    mode = adj["control"].get("mode", "weighted")
+    fixed_points = None
+    kw = {}
+    if mode == "fixed":
+        fixed_points = np.zeros(len(point_ids), bool)
+        fixed_points[control] = True
+        X[control] = control_X
+    else:
+        kw = {"prior_points": control, "prior_X": control_X, "prior_sigma": control_sig}
+    model = CollinearityModel(c=np.array([c]), xp=np.array([0.0]), yp=np.array([0.0]))
+    problem = Problem(model=model, cameras=poses, points=X, cam_idx=cam_idx, pt_idx=pt_idx, obs=obs, sigma=sigma,
+                      fixed_points=fixed_points, **kw)
+    return DBATProject(problem=problem, image_ids=image_ids, point_ids=point_ids, control=control,
+                       control_X=control_X, check=check, check_X=check_X, dropped=dropped, case=case, pixel_size=s)
