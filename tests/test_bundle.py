@@ -300,3 +300,66 @@ def test_dbat_strasbourg_block_from_scratch(tmp_path):
     assert {"sigma0", "redundancy", "iterations", "seconds", "images", "points"} <= set(d)
     assert set(d["images"][0]) == {"id", "omega_deg", "phi_deg", "kappa_deg", "X0"}
     assert d["redundancy"] == r.redundancy and len(d["points"]) == len(p.points)
+
+
+def test_gnss_priors_on_projection_centres_give_a_datum():
+    """No control at all, but GNSS centres (5 cm): a datum from the priors, the truth recovered."""
+    rng = np.random.default_rng(8)
+    poses, X, ci, pi, obs = _block(rng, noise=0.002)
+    sig = np.full(poses.shape, np.inf)
+    sig[:, 3:] = 0.05
+    gnss = poses.copy()
+    gnss[:, 3:] += 0.05 * rng.normal(size=(len(poses), 3))
+    p = _problem(poses, X, ci, pi, obs, rng, sigma=0.002, prior_images=np.arange(len(poses)), prior_params=gnss,
+                 prior_param_sigma=sig)
+    assert p.redundancy == 2 * len(obs) + 3 * len(poses) - (6 * len(poses) + 3 * len(X))
+    r = solve(p, method="gn")  # regular without damping: the priors fix the datum
+    assert r.converged
+    assert np.abs(r.cameras[:, 3:] - poses[:, 3:]).max() < 0.3
+    assert np.abs(r.points - X).max() < 1.0
+
+
+def _snoop_block():
+    rng = np.random.default_rng(2)
+    poses, X, ci, pi, obs = _block(rng, noise=0.005)
+    ctrl = _control(X, rng, 8)
+    kw = dict(sigma=0.005, prior_points=ctrl, prior_X=X[ctrl], prior_sigma=np.full((8, 3), 0.005))
+    return poses, X, ci, pi, obs, rng, kw
+
+
+def test_bundle_redundancy_numbers_equal_the_dense_hat_matrix():
+    from photokit.bundle import design_matrix, normalized_residuals
+
+    poses, X, ci, pi, obs, rng, kw = _snoop_block()
+    p = _problem(poses, X, ci, pi, obs, rng, **kw)
+    r = solve(p)
+    sn = normalized_residuals(p, r)
+    J = design_matrix(p, r.cameras, r.points).toarray()
+    N = J.T @ J
+    nc = p.cameras.size
+    for k in kw["prior_points"]:
+        N[nc + 3 * k:nc + 3 * k + 3, nc + 3 * k:nc + 3 * k + 3] += np.eye(3) / 0.005**2
+    H = J @ np.linalg.solve(N, J.T)
+    np.testing.assert_allclose(sn.redundancy, (1 - np.diag(H)).reshape(-1, 2), atol=1e-10)
+    assert sn.redundancy.sum() < r.redundancy  # the rest of the redundancy sits in the control priors
+
+
+def test_snooping_and_robust_irls_find_planted_blunders():
+    from photokit.bundle import normalized_residuals, snoop_bundle, solve_robust
+
+    poses, X, ci, pi, obs, rng, kw = _snoop_block()
+    clean = _problem(poses, X, ci, pi, obs, rng, **kw)
+    sn = normalized_residuals(clean, solve(clean))
+    detectable = np.flatnonzero(sn.redundancy[:, 0] > 0.5)
+    bad = detectable[[3, len(detectable) // 2, -4]]
+    obs2 = obs.copy()
+    obs2[bad, 0] += 0.06  # 12 sigma
+    p2 = _problem(poses, X, ci, pi, obs2, rng, **kw)
+    res, cur, rejected = snoop_bundle(p2)
+    assert sorted(rejected) == sorted(bad.tolist())
+    assert 0.85 < res.sigma0 < 1.25
+    rb = solve_robust(p2, loss="cauchy")
+    assert set(np.flatnonzero(rb.weights < 0.1)) == set(bad.tolist())
+    hub = solve_robust(p2, loss="huber")
+    assert set(bad.tolist()) <= set(hub.downweighted.tolist())
+    assert "down-weighted" in str(hub)

@@ -6,7 +6,9 @@
 
 from .models import BALModel, CollinearityModel, rotvec_point_jacobian
 from .report import Precision, Report, design_matrix, precision, report
+from .robust import BundleSnooping, RobustBundle, normalized_residuals, snoop_bundle, solve_robust, subset
 from .solver import BundleResult, Problem, cost, solve
 
 __all__ = ["BALModel", "CollinearityModel", "rotvec_point_jacobian", "Problem", "BundleResult", "solve", "cost",
-           "precision", "Precision", "report", "Report", "design_matrix"]
+           "precision", "Precision", "report", "Report", "design_matrix", "normalized_residuals", "BundleSnooping",
+           "snoop_bundle", "solve_robust", "RobustBundle", "subset"]

@@ -49,6 +49,9 @@ class Problem:
     fixed_points : (n_points,) bool, points held fixed (fixed control)
     prior_points : indices of points with a prior (weighted control); ``prior_X`` (k, 3) and
         ``prior_sigma`` (k, 3)
+    prior_images : indices of images with a prior on their parameters (GNSS/INS: projection centre,
+        attitude); ``prior_params`` (k, n_params) and ``prior_param_sigma`` (k, n_params), ``inf``
+        where a parameter has no prior
     """
 
     model: object
@@ -64,6 +67,9 @@ class Problem:
     prior_points: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     prior_X: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     prior_sigma: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    prior_images: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    prior_params: np.ndarray | None = None
+    prior_param_sigma: np.ndarray | None = None
 
     def __post_init__(self):
         self.cameras = np.array(self.cameras, dtype=float)
@@ -95,6 +101,14 @@ class Problem:
         self.prior_points = np.asarray(self.prior_points, dtype=np.int64).reshape(-1)
         self.prior_X = np.asarray(self.prior_X, float).reshape(-1, 3)
         self.prior_sigma = np.asarray(self.prior_sigma, float).reshape(-1, 3)
+        self.prior_images = np.asarray(self.prior_images, dtype=np.int64).reshape(-1)
+        k = len(self.prior_images)
+        self.prior_params = np.zeros((k, pc)) if self.prior_params is None else np.asarray(self.prior_params,
+                                                                                           float).reshape(k, pc)
+        self.prior_param_sigma = (np.full((k, pc), np.inf) if self.prior_param_sigma is None
+                                  else np.asarray(self.prior_param_sigma, float).reshape(k, pc))
+        if np.any(self.prior_param_sigma <= 0):
+            raise ShapeError("prior_param_sigma must be positive (inf for 'no prior').")
         counts = np.bincount(self.pt_idx, minlength=n_pt)
         free_unseen = np.flatnonzero((counts == 0) & ~self.fixed_points & ~np.isin(np.arange(n_pt), self.prior_points))
         if free_unseen.size:
@@ -111,7 +125,8 @@ class Problem:
 
     @property
     def redundancy(self) -> int:
-        return int(2 * self.n_obs + 3 * len(self.prior_points) - self.n_unknowns)
+        n_cam_priors = int(np.isfinite(self.prior_param_sigma).sum())
+        return int(2 * self.n_obs + 3 * len(self.prior_points) + n_cam_priors - self.n_unknowns)
 
     def evaluate(self, cameras=None, points=None, *, jacobians=True):
         cameras = self.cameras if cameras is None else cameras
@@ -130,6 +145,10 @@ def cost(problem: Problem, cameras=None, points=None) -> float:
     if len(problem.prior_points):
         pts = problem.points if points is None else points
         d = (problem.prior_X - pts[problem.prior_points]) / problem.prior_sigma
+        c += 0.5 * float(np.sum(d * d))
+    if len(problem.prior_images):
+        cams = problem.cameras if cameras is None else cameras
+        d = (problem.prior_params - cams[problem.prior_images]) / problem.prior_param_sigma
         c += 0.5 * float(np.sum(d * d))
     return c
 
@@ -216,6 +235,11 @@ def _assemble(p: Problem, st: _Structure, cameras, points):
         d = np.arange(3)
         np.add.at(V, (idx[:, None], d[None, :], d[None, :]), w)
         np.add.at(gp, idx, w * (p.prior_X - points[idx]))
+    if len(p.prior_images):
+        w = (1.0 / p.prior_param_sigma**2) * ~p.fixed_params[p.prior_images]
+        cols = (p.prior_images[:, None] * st.pc + np.arange(st.pc)[None, :])
+        np.add.at(U, (cols, cols), w)
+        np.add.at(gc, cols, w * (p.prior_params - cameras[p.prior_images]))
     W = np.einsum("nki,nkj->nij", Jc[st.o], JX[st.o])  # (m, pc, 3)
     return r, U, gc, V, gp, W
 

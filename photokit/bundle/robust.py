@@ -1,0 +1,178 @@
+r"""Blunders in a bundle: Baarda's data snooping and robust IRLS on image residuals (chapter 06).
+
+**Data snooping.** For image coordinate ``k`` of observation ``o`` the normalised residual is
+``w = (v / sigma) / sqrt(r)`` with the redundancy number ``r = 1 - h`` and ``h`` the diagonal of the
+whitened hat matrix ``A Qxx A'`` -- computed per observation from the blocks of ``Qxx`` that it
+touches (its image, its point and their cross-covariance, from the reduced system), never the full
+matrix.  :func:`snoop_bundle` rejects the largest ``|w| > k`` and re-adjusts, one at a time.
+
+**IRLS.** :func:`solve_robust` re-adjusts with the weight factors of :func:`photokit.lsq.robust_weights`
+(Huber, Cauchy) of each observation's standardised residual until they settle, and lists the
+down-weighted observations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DatumDefectError
+from ..lsq import robust_weights
+from .solver import BundleResult, Problem, _assemble, _reduce, _Structure, solve
+
+__all__ = ["BundleSnooping", "normalized_residuals", "snoop_bundle", "RobustBundle", "solve_robust", "subset"]
+
+
+def subset(problem: Problem, keep) -> Problem:
+    """The problem with only the observations ``keep`` (boolean mask or indices)."""
+    keep = np.asarray(keep)
+    if keep.dtype != bool:
+        m = np.zeros(problem.n_obs, bool)
+        m[keep] = True
+        keep = m
+    return Problem(model=problem.model, cameras=problem.cameras, points=problem.points, cam_idx=problem.cam_idx[keep],
+                   pt_idx=problem.pt_idx[keep], obs=problem.obs[keep], sigma=problem.sigma[keep],
+                   camera_of_image=problem.camera_of_image, fixed_params=problem.fixed_params,
+                   fixed_points=problem.fixed_points, prior_points=problem.prior_points, prior_X=problem.prior_X,
+                   prior_sigma=problem.prior_sigma, prior_images=problem.prior_images,
+                   prior_params=problem.prior_params, prior_param_sigma=problem.prior_param_sigma)
+
+
+@dataclass(frozen=True, eq=False)
+class BundleSnooping:
+    """``w`` (n, 2) normalised residuals, ``redundancy`` (n, 2) redundancy numbers, ``critical`` k,
+    ``suspects`` observation indices with ``max |w| > k`` (largest first)."""
+
+    w: np.ndarray
+    redundancy: np.ndarray
+    critical: float
+    suspects: np.ndarray
+    alpha: float
+
+
+def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float = 0.001) -> BundleSnooping:
+    """Baarda's w-test for every image coordinate (a priori ``sigma0 = 1`` with the given sigmas)."""
+    from scipy.linalg import LinAlgError, cho_factor, cho_solve
+    from scipy.stats import norm
+
+    st = _Structure(problem)
+    _, U, _, V, _, W = _assemble(problem, st, result.cameras, result.points)
+    red = _reduce(problem, st, U, V, W)
+    if red is None:
+        raise DatumDefectError("a point is not determined at the solution.")
+    S, Vinv, Ys, _ = red
+    f = st.free_c
+    try:
+        cf = cho_factor(S[np.ix_(f, f)], lower=True)
+    except LinAlgError:
+        raise DatumDefectError("data snooping needs a datum: the reduced normal matrix is singular.") from None
+    nf = len(f)
+    Sinv = np.zeros((nf + 1, nf + 1))
+    Sinv[:nf, :nf] = cho_solve(cf, np.eye(nf))
+    Z = np.zeros((nf + 1, 3 * st.n_pt))
+    Z[:nf] = cho_solve(cf, Ys[f].toarray())  # S^-1 W V^-1 (cofactors)
+    pos = np.full(st.nc, nf)  # index nf is the zero row/column for fixed parameters
+    pos[f] = np.arange(nf)
+    uv, Jc, JX = problem.evaluate(result.cameras, result.points)
+    s = 1.0 / problem.sigma
+    Jc = Jc * s[:, None, None] * (~problem.fixed_params[problem.cam_idx])[:, None, :]
+    JX = JX * s[:, None, None] * (~problem.fixed_points[problem.pt_idx])[:, None, None]
+    P = pos[st.cols]  # (n, pc)
+    Qcc = Sinv[P[:, :, None], P[:, None, :]]
+    pc3 = 3 * problem.pt_idx[:, None] + np.arange(3)[None, :]
+    Qcp = -Z[P[:, :, None], pc3[:, None, :]]  # (n, pc, 3)
+    # cofactor of the point: V^-1 + V^-1 W' S^-1 W V^-1, i.e. Vinv + Y' Z block
+    Yd = Ys[f].toarray()
+    B = np.empty((st.n_pt, 3, 3))
+    for a in range(3):
+        for b in range(3):
+            B[:, a, b] = np.sum(Yd[:, a::3] * Z[:nf, b::3], axis=0)
+    Qpp = (Vinv + B)[problem.pt_idx]
+    h = (np.einsum("nki,nij,nkj->nk", Jc, Qcc, Jc) + 2 * np.einsum("nki,nij,nkj->nk", Jc, Qcp, JX)
+         + np.einsum("nki,nij,nkj->nk", JX, Qpp, JX))
+    r = np.clip(1.0 - h, 0.0, 1.0)
+    v = (problem.obs - uv) * s[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(r > 1e-12, v / np.sqrt(r), 0.0)
+    k = float(norm.ppf(1 - alpha / 2))
+    big = np.abs(w).max(axis=1)
+    sus = np.flatnonzero(big > k)
+    sus = sus[np.argsort(-big[sus])]
+    return BundleSnooping(w=w, redundancy=r, critical=k, suspects=sus, alpha=alpha)
+
+
+def snoop_bundle(problem: Problem, *, alpha: float = 0.001, max_reject: int = 20, **solve_kw):
+    """Adjust, reject the observation with the largest ``|w| > k``, re-adjust; repeat.
+
+    Returns ``(result, problem_without_rejected, rejected)`` with ``rejected`` the indices of the
+    rejected observations in the *original* problem, in the order they were rejected.  An
+    observation whose removal would leave a point with fewer than two rays is kept (and reported
+    in the message of the last snooping)."""
+    keep = np.ones(problem.n_obs, bool)
+    rejected = []
+    cur = problem
+    res = solve(cur, **solve_kw)
+    while len(rejected) < max_reject:
+        sn = normalized_residuals(cur, res, alpha=alpha)
+        orig = np.flatnonzero(keep)
+        counts = np.bincount(cur.pt_idx, minlength=len(cur.points))
+        cand = [o for o in sn.suspects if counts[cur.pt_idx[o]] > 2 or cur.fixed_points[cur.pt_idx[o]]]
+        if not cand:
+            break
+        o = int(cand[0])
+        rejected.append(int(orig[o]))
+        keep[orig[o]] = False
+        cur = subset(problem, keep)
+        cur.cameras, cur.points = res.cameras.copy(), res.points.copy()
+        res = solve(cur, **solve_kw)
+    return res, cur, rejected
+
+
+@dataclass(frozen=True, eq=False)
+class RobustBundle:
+    """IRLS result: the final adjustment, the weight factor of every observation, the down-weighted
+    ones, the loss and its threshold."""
+
+    result: BundleResult
+    weights: np.ndarray
+    downweighted: np.ndarray
+    loss: str
+    k: float
+    iterations: int
+
+    def __str__(self):
+        return (f"robust bundle (IRLS, {self.loss}, k = {self.k:g}): {self.iterations} reweighting(s), "
+                f"{len(self.downweighted)} observation(s) down-weighted (weight < 1), "
+                f"{int(np.sum(self.weights < 0.1))} below 0.1\n" + str(self.result))
+
+
+def solve_robust(problem: Problem, *, loss: str = "huber", k: float | None = None, max_outer: int = 20,
+                 tol: float = 1e-3, **solve_kw) -> RobustBundle:
+    """Iteratively reweighted bundle adjustment.
+
+    The standardised residual of an observation is the RMS of its two whitened coordinates; its
+    weight factor multiplies ``1/sigma^2``.  Huber's default threshold is ``k = 1.345``, Cauchy's
+    ``2.385`` (see :func:`photokit.lsq.robust_weights`)."""
+    kk = {"huber": 1.345, "cauchy": 2.385}.get(loss) if k is None else k
+    if kk is None:
+        raise ValueError(f"loss must be 'huber' or 'cauchy', got {loss!r}.")
+    wts = np.ones(problem.n_obs)
+    cur = problem
+    res = solve(cur, **solve_kw)
+    iterations = 0
+    for it in range(1, max_outer + 1):
+        iterations = it
+        uv, _, _ = problem.evaluate(res.cameras, res.points, jacobians=False)
+        u = np.sqrt(np.mean(((problem.obs - uv) / problem.sigma[:, None]) ** 2, axis=1))
+        new = np.maximum(robust_weights(u, loss, kk), 1e-12)
+        cur = subset(problem, np.ones(problem.n_obs, bool))
+        cur.sigma = problem.sigma / np.sqrt(new)
+        cur.cameras, cur.points = res.cameras.copy(), res.points.copy()
+        res = solve(cur, **solve_kw)
+        done = np.abs(new - wts).max() < tol
+        wts = new
+        if done:
+            break
+    return RobustBundle(result=res, weights=wts, downweighted=np.flatnonzero(wts < 1 - 1e-9), loss=loss, k=float(kk),
+                        iterations=iterations)
