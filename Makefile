@@ -38,6 +38,7 @@ release: setup
 	@for d in exercises/ex*/; do $(VENV)/bin/photokit release $$d --out release/$$(basename $$d) || exit 1; done
 
 bench: setup
+	$(PY) -m pip install --quiet -e '.[dev,bench]'
 	$(PY) benchmarks/foundation.py
 	$(PY) benchmarks/bal.py
 

@@ -57,12 +57,64 @@ def time_to_reach(result, target):
     return float("nan")
 
 
+_D = np.diag([1.0, -1.0, -1.0])
+
+
 def pycolmap_ba(problem):  # pragma: no cover -- optional peer
+    """pycolmap's (Ceres) bundle adjuster on the same problem; ``None`` if pycolmap is not installed.
+
+    BAL's camera looks along -z (``p = -P/P_z``); COLMAP's along +z and it zeroes the residual of a
+    point behind a camera.  The same camera in COLMAP's terms: ``R' = diag(1, -1, -1) R``,
+    ``t' = diag(1, -1, -1) t``, observations ``(u, -v)``, model RADIAL ``(f, 0, 0, k1, k2)``.  The
+    solution is mapped back and re-scored with photokit's residual (the plain BAL objective).
+    Returns ``(seconds, cost, points_behind)``.
+    """
     try:
-        import pycolmap  # noqa: F401
+        import pycolmap
     except ImportError:
         return None
-    return None  # wired in with the rig work (issue 8): pycolmap's Python BA API differs across versions
+    from photokit.rotation import matrix_to_rotvec, rotvec_to_matrix
+
+    rec = pycolmap.Reconstruction()
+    kp_index = np.zeros(problem.n_obs, int)
+    for i, c in enumerate(problem.cameras):
+        cam = pycolmap.Camera(model="RADIAL", width=4000, height=4000, params=[c[6], 0.0, 0.0, c[7], c[8]],
+                              camera_id=i + 1)
+        rec.add_camera_with_trivial_rig(cam)
+        rows = np.flatnonzero(problem.cam_idx == i)
+        kp_index[rows] = np.arange(len(rows))
+        img = pycolmap.Image(name=str(i), keypoints=np.column_stack([problem.obs[rows, 0], -problem.obs[rows, 1]]),
+                             camera_id=i + 1, image_id=i + 1)
+        rec.add_image_with_trivial_frame(img, pycolmap.Rigid3d(np.hstack([_D @ rotvec_to_matrix(c[:3]),
+                                                                          (_D @ c[3:6])[:, None]])))
+    order = np.argsort(problem.pt_idx, kind="stable")
+    starts = np.searchsorted(problem.pt_idx[order], np.arange(len(problem.points)))
+    ends = np.searchsorted(problem.pt_idx[order], np.arange(len(problem.points)), side="right")
+    for j in range(len(problem.points)):
+        els = [pycolmap.TrackElement(int(problem.cam_idx[o]) + 1, int(kp_index[o])) for o in order[starts[j]:ends[j]]]
+        rec.add_point3D(problem.points[j], pycolmap.Track(els))
+    opts = pycolmap.BundleAdjustmentOptions()
+    opts.refine_focal_length = True
+    opts.refine_extra_params = True
+    opts.refine_principal_point = False
+    opts.print_summary = False
+    t = time.perf_counter()
+    summary = pycolmap.bundle_adjustment(rec, opts)
+    dt = time.perf_counter() - t
+    cams, pts = problem.cameras.copy(), problem.points.copy()
+    for i in range(len(cams)):
+        im = rec.image(i + 1)
+        cfw = im.cam_from_world() if callable(im.cam_from_world) else im.cam_from_world
+        M = cfw.matrix()
+        prm = rec.camera(i + 1).params
+        cams[i] = np.r_[matrix_to_rotvec(_D @ M[:, :3]), _D @ M[:, 3], prm[0], prm[3], prm[4]]
+    for k, pid in enumerate(sorted(rec.point3D_ids())):
+        pts[k] = rec.point3D(pid).xyz
+    R = rotvec_to_matrix(cams[problem.cam_idx, :3])
+    z = np.einsum("nij,nj->ni", R, pts[problem.pt_idx])[:, 2] + cams[problem.cam_idx, 5]
+    behind = int(np.unique(problem.pt_idx[z > 0]).size)  # BAL's cameras look along -z
+    del summary
+    return dt, cost(problem, cams, pts), behind
 
 
 def main():
@@ -84,9 +136,20 @@ def main():
         print(f"  scipy cookbook    : {ts:8.2f} s, final cost {cs:.8g}, {nf} function evaluations")
         print(f"  photokit reaches scipy's final cost in {reach:.2f} s -> {ts / reach:.1f}x faster"
               if np.isfinite(reach) else "  photokit did not reach scipy's final cost")
-        if pycolmap_ba(p) is None:
-            print("  pycolmap / Ceres  : not run (install pycolmap; comparison wired in with issue 8)")
-
+        col = pycolmap_ba(p)
+        if col is None:
+            print("  pycolmap / Ceres  : not installed (pip install '.[bench]')")
+            continue
+        tc, cc, behind = col
+        print(f"  pycolmap / Ceres  : {tc:8.2f} s, final cost {cc:.8g} re-scored with photokit's residual; "
+              f"{behind} point(s) behind a camera in its solution")
+        if not cc < c0:
+            print("  -> pycolmap's solution is not a solution of the BAL problem: COLMAP zeroes the residual of a "
+                  "point behind a camera, and those points drift; no time ratio is meaningful here")
+            continue
+        reach = time_to_reach(r, cc * (1 + 1e-9))
+        print(f"  photokit reaches Ceres's final cost in {reach:.2f} s -> ratio photokit/Ceres {reach / tc:.2f}"
+              if np.isfinite(reach) else f"  photokit's final cost is {r.final_cost / cc:.6f} x Ceres's (not reached)")
 
 if __name__ == "__main__":
     main()

@@ -254,7 +254,8 @@ def _inv3(A):
     co[:, 1, 0], co[:, 1, 1], co[:, 1, 2] = f * g - d * i, a * i - c * g, c * d - a * f
     co[:, 2, 0], co[:, 2, 1], co[:, 2, 2] = d * h - e * g, b * g - a * h, a * e - b * d
     det = a * co[:, 0, 0] + b * co[:, 1, 0] + c * co[:, 2, 0]
-    return co / det[:, None, None], det
+    with np.errstate(divide="ignore", invalid="ignore"):  # singular blocks are reported by the caller
+        return co / det[:, None, None], det
 
 
 def _reduce(p, st, U, V, W):
@@ -296,12 +297,16 @@ def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
     b = gc - Ys @ gp.ravel()
     f = st.free_c
     Sf = S[np.ix_(f, f)]
+    # Jacobi scaling: camera parameters differ by many orders of magnitude (f ~ 1e3 next to k2 ~ 1e-7)
+    d = np.sqrt(np.diag(Sf))
+    if not np.all(d > 0):
+        return None, "the reduced camera system is not positive definite"
     try:
-        cf = cho_factor(Sf, lower=True, check_finite=False)
+        cf = cho_factor(Sf / np.outer(d, d), lower=True, check_finite=False)
     except LinAlgError:
         return None, "the reduced camera system is not positive definite"
     dc = np.zeros(st.nc)
-    dc[f] = cho_solve(cf, b[f], check_finite=False)
+    dc[f] = cho_solve(cf, b[f] / d, check_finite=False) / d
     t = (Ws.T @ dc).reshape(st.n_pt, 3)
     dp = np.einsum("pij,pj->pi", Vinv, gp - t)
     dp[~free] = 0.0
