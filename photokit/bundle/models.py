@@ -63,7 +63,7 @@ class BALModel:
         """``(uv, J_cam, J_X)`` for camera rows ``cam`` (N, 9) and points ``X`` (N, 3)."""
         w, t, f, k1, k2 = cam[:, 0:3], cam[:, 3:6], cam[:, 6], cam[:, 7], cam[:, 8]
         R = rotvec_to_matrix(w)
-        P = np.einsum("nij,nj->ni", R, X) + t
+        P = (R @ X[:, :, None])[:, :, 0] + t
         z = P[:, 2]
         p = -P[:, :2] / z[:, None]
         q = np.sum(p * p, axis=1)
@@ -126,7 +126,7 @@ class CollinearityModel:
         c, xp, yp = np.asarray(self.c, float)[k], np.asarray(self.xp, float)[k], np.asarray(self.yp, float)[k]
         M, DM = self._R(cam[:, 0:3])
         D = X - cam[:, 3:6]
-        UVW = np.einsum("nij,nj->ni", M, D)
+        UVW = (M @ D[:, :, None])[:, :, 0]
         U, V, W = UVW.T
         xy = np.column_stack([xp - c * U / W, yp - c * V / W])
         if not jacobians:

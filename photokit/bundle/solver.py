@@ -208,6 +208,33 @@ class _Structure:
         colsW = np.broadcast_to(colsW, (len(o), pc, 3)).reshape(len(o), pc * 3)
         self.W_rows = rows.ravel()
         self.W_cols = colsW.ravel()
+        # observation pairs sharing a (free) point, grouped by their camera pair: the off-diagonal
+        # Schur blocks are one batched matmul over these pairs and a segmented sum (DESIGN.md)
+        ci_o = p.cam_idx[o]
+        order = np.argsort(p.pt_idx[o], kind="stable")
+        pts_sorted = p.pt_idx[o][order]
+        kmax = int(np.bincount(pts_sorted).max(initial=1)) if len(o) else 1
+        A_list, B_list = [np.arange(len(o))], [np.arange(len(o))]
+        for off in range(1, kmax):
+            same = np.flatnonzero(pts_sorted[off:] == pts_sorted[:-off])
+            if same.size == 0:
+                break
+            a, b = order[same], order[same + off]
+            A_list += [a, b]
+            B_list += [b, a]
+        pa, pb = np.concatenate(A_list), np.concatenate(B_list)
+        key = ci_o[pa] * n_img + ci_o[pb]
+        srt = np.argsort(key, kind="stable")
+        self.pair_a, self.pair_b = pa[srt], pb[srt]
+        key = key[srt]
+        self.pair_starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        ukey = key[self.pair_starts]
+        self.pair_ca, self.pair_cb = ukey // n_img, ukey % n_img
+        self.pair_cols_a = (3 * self.pair_a[:, None] + np.arange(3)).ravel()  # rows into a (3m, pc) layout
+        self.pair_cols_b = (3 * self.pair_b[:, None] + np.arange(3)).ravel()
+        self.n_img = n_img
+        self.o_pt = p.pt_idx[o]
+        self.o_cols = self.cols[o]
         # U scatter indices
         self.U_flat = (self.cols[:, :, None] * self.nc + self.cols[:, None, :]).ravel()
         self.V_flat = ((p.pt_idx[:, None, None] * 9) + np.arange(9).reshape(1, 3, 3)).ravel()
@@ -221,13 +248,15 @@ def _assemble(p: Problem, st: _Structure, cameras, points):
     Jc = Jc * s[:, None, None]
     JX = JX * s[:, None, None]
     Jc = Jc * (~p.fixed_params[p.cam_idx])[:, None, :]  # fixed parameters do not move
-    U = np.bincount(st.U_flat, weights=np.einsum("nki,nkj->nij", Jc, Jc).ravel(), minlength=st.nc * st.nc)
+    JcT = np.swapaxes(Jc, 1, 2)
+    U = np.bincount(st.U_flat, weights=(JcT @ Jc).ravel(), minlength=st.nc * st.nc)
     U = U.reshape(st.nc, st.nc)
-    gc = np.bincount(st.cols.ravel(), weights=np.einsum("nki,nk->ni", Jc, r).ravel(), minlength=st.nc)
+    gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc)
     m = st.obs_free_pt
-    V = np.bincount(st.V_flat.reshape(-1, 9)[m].ravel(), weights=np.einsum("nki,nkj->nij", JX[m], JX[m]).ravel(),
+    JXm, JXmT = JX[m], np.swapaxes(JX[m], 1, 2)
+    V = np.bincount(st.V_flat.reshape(-1, 9)[m].ravel(), weights=(JXmT @ JXm).ravel(),
                     minlength=9 * st.n_pt).reshape(st.n_pt, 3, 3)
-    gp = np.bincount(st.gp_flat.reshape(-1, 3)[m].ravel(), weights=np.einsum("nki,nk->ni", JX[m], r[m]).ravel(),
+    gp = np.bincount(st.gp_flat.reshape(-1, 3)[m].ravel(), weights=(JXmT @ r[m][:, :, None]).ravel(),
                      minlength=3 * st.n_pt).reshape(st.n_pt, 3)
     if len(p.prior_points):
         w = 1.0 / p.prior_sigma**2
@@ -240,7 +269,7 @@ def _assemble(p: Problem, st: _Structure, cameras, points):
         cols = (p.prior_images[:, None] * st.pc + np.arange(st.pc)[None, :])
         np.add.at(U, (cols, cols), w)
         np.add.at(gc, cols, w * (p.prior_params - cameras[p.prior_images]))
-    W = np.einsum("nki,nkj->nij", Jc[st.o], JX[st.o])  # (m, pc, 3)
+    W = JcT[st.o] @ JX[st.o]  # (m, pc, 3)
     return r, U, gc, V, gp, W
 
 
@@ -274,6 +303,34 @@ def _reduce(p, st, U, V, W):
     return U - (Ys @ Ws.T).toarray(), Vinv, Ys, Ws
 
 
+def _reduce_fast(st, U, V, W, gc, gp):
+    """``S = U - W V^-1 W'`` and ``b = gc - W V^-1 gp`` by camera-pair blocks (no sparse products);
+    returns ``(S, b, Vinv)`` or ``None`` if a point block is singular."""
+    free = st.free_pt
+    Vinv = np.zeros_like(V)
+    Vi, det = _inv3(V[free])
+    if np.any(~(det > 0)):
+        return None
+    Vinv[free] = Vi
+    Y = W @ Vinv[st.o_pt]  # (m, pc, 3)
+    # one GEMM per camera pair: block(ca, cb) = [Y_a ...] [W_b ...]' over its observation pairs
+    # rows 3o + k hold column k of Y_o (resp. W_o): gathering the pairs is a contiguous row gather
+    Yr = np.ascontiguousarray(np.swapaxes(Y, 1, 2)).reshape(-1, st.pc)  # (3m, pc)
+    Wr = np.ascontiguousarray(np.swapaxes(W, 1, 2)).reshape(-1, st.pc)
+    Ya = np.take(Yr, st.pair_cols_a, axis=0)  # (3 * pairs, pc), pairs sorted by camera pair
+    Wb = np.take(Wr, st.pair_cols_b, axis=0)
+    S = U.copy()
+    bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
+    pc = st.pc
+    for k in range(len(st.pair_ca)):
+        s0, s1 = bounds[k], bounds[k + 1]
+        ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
+        S[ca:ca + pc, cb:cb + pc] -= Ya[s0:s1].T @ Wb[s0:s1]
+    yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, pc)
+    b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc)
+    return S, b, Vinv
+
+
 def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
     """Solve the damped normal equations by the Schur complement; return (dc, dp) or None."""
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
@@ -289,12 +346,11 @@ def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
         else:
             Ud[np.diag_indices_from(Ud)] += lam
             Vd[:, [0, 1, 2], [0, 1, 2]] += lam
-    red = _reduce(p, st, Ud, Vd, W)
+    red = _reduce_fast(st, Ud, Vd, W, gc, gp)
     if red is None:
         return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
-    S, Vinv, Ys, Ws = red
+    S, b, Vinv = red
     free = st.free_pt
-    b = gc - Ys @ gp.ravel()
     f = st.free_c
     Sf = S[np.ix_(f, f)]
     # Jacobi scaling: camera parameters differ by many orders of magnitude (f ~ 1e3 next to k2 ~ 1e-7)
@@ -307,8 +363,10 @@ def _step(p, st, U, gc, V, gp, W, lam, marquardt=True):
         return None, "the reduced camera system is not positive definite"
     dc = np.zeros(st.nc)
     dc[f] = cho_solve(cf, b[f] / d, check_finite=False) / d
-    t = (Ws.T @ dc).reshape(st.n_pt, 3)
-    dp = np.einsum("pij,pj->pi", Vinv, gp - t)
+    wd = (np.swapaxes(W, 1, 2) @ dc[st.o_cols][:, :, None])[:, :, 0]  # (m, 3): W_o' dc
+    t = np.zeros((st.n_pt, 3))
+    np.add.at(t, st.o_pt, wd)
+    dp = (Vinv @ (gp - t)[:, :, None])[:, :, 0]
     dp[~free] = 0.0
     return (dc.reshape(-1, st.pc), dp, Sf), ""
 
@@ -424,7 +482,7 @@ def solve(problem: Problem, *, method: str = "lm", max_iter: int = 100, ftol: fl
     if not converged and on_failure == "raise":
         raise ConvergenceError(f"bundle adjustment did not converge: {message} (cost {cur:.6g}).")
     # the undamped reduced system at the solution (its null space is the datum defect, if any)
-    reduced = _reduce(problem, st, U, V, W)
+    reduced = _reduce_fast(st, U, V, W, gc, gp)
     Sf = None if reduced is None else reduced[0][np.ix_(st.free_c, st.free_c)]
     red = problem.redundancy
     sigma0 = float(np.sqrt(2 * cur / red)) if red > 0 else float("nan")
