@@ -363,3 +363,40 @@ def test_snooping_and_robust_irls_find_planted_blunders():
     hub = solve_robust(p2, loss="huber")
     assert set(bad.tolist()) <= set(hub.downweighted.tolist())
     assert "down-weighted" in str(hub)
+
+
+def test_ce597_four_images_in_two_strips():
+    """The slides' example: 4 images, 6 points each (4 tie + 2 errorless control): 48 equations,
+    36 unknowns, redundancy 12; the structure of A and N."""
+    from photokit.bundle import design_matrix
+
+    c = 150.0
+    poses = np.array([[0.01, -0.01, 0.0, 0.0, 0.0, 1500.0], [-0.01, 0.01, 0.01, 700.0, 0.0, 1500.0],
+                      [0.0, 0.01, 0.0, 0.0, 700.0, 1500.0], [0.01, 0.0, -0.01, 700.0, 700.0, 1500.0]])
+    tie = np.array([[250.0, 250, 20], [450, 250, 35], [250, 450, 10], [450, 450, 25]])
+    ctrl = np.array([[-300.0, -250, 5], [-250, 300, 15], [950, -300, 12], [1000, 250, 8], [-300, 950, 18],
+                     [250, 1000, 22], [950, 1000, 9], [1000, 700, 30]])
+    X = np.vstack([tie, ctrl])
+    ci = np.repeat(np.arange(4), 6)
+    pi = np.concatenate([[0, 1, 2, 3, 4 + 2 * i, 5 + 2 * i] for i in range(4)])
+    obs = np.vstack([col.project(X[pi[ci == i]], opk_to_matrix(*poses[i, :3]), poses[i, 3:], c) for i in range(4)])
+    fixed = np.r_[np.zeros(4, bool), np.ones(8, bool)]
+    model = CollinearityModel(c=np.array([c]), xp=np.array([0.0]), yp=np.array([0.0]))
+    p = Problem(model=model, cameras=poses, points=X, cam_idx=ci, pt_idx=pi, obs=obs, sigma=0.003,
+                fixed_points=fixed)
+    assert (2 * p.n_obs, p.n_unknowns, p.redundancy) == (48, 36, 12)
+    A = design_matrix(p).toarray()[:, :36]
+    assert A.shape == (48, 36)
+    for i in range(4):  # an image's 12 rows touch only its own 6 columns among the camera columns
+        rows = slice(12 * i, 12 * i + 12)
+        assert np.all(A[rows, :24][:, [k for k in range(24) if k // 6 != i]] == 0)
+        assert np.all(A[rows, 6 * i:6 * i + 6].any(axis=0))
+    N = A.T @ A
+    for a in range(4):  # U is block-diagonal, V is block-diagonal, W is full here (every image sees every tie point)
+        for b in range(4):
+            if a != b:
+                assert np.all(N[6 * a:6 * a + 6, 6 * b:6 * b + 6] == 0)
+                assert np.all(N[24 + 3 * a:27 + 3 * a, 24 + 3 * b:27 + 3 * b] == 0)
+    assert np.all(np.abs(N[:24, 24:]) > 0)
+    r = solve(p, method="gn")
+    np.testing.assert_allclose(r.points[:4], tie, atol=1e-7)
