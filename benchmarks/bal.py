@@ -17,7 +17,7 @@ from photokit.bundle import cost, solve
 from photokit.io import read_bal
 
 DATA = Path(__file__).resolve().parent.parent / "photokit" / "datasets" / "bal"
-PROBLEMS = ["trafalgar-21-11315-psba-nodist.txt", "problem-49-7776-pre.txt"]
+PROBLEMS = ["trafalgar-21-11315-psba-nodist.txt.bz2", "problem-49-7776-pre.txt.bz2"]
 
 
 def scipy_cookbook(problem):

@@ -195,7 +195,7 @@ def test_fixed_camera_parameters_stay_fixed():
 
 # ----------------------------------------------------------------------------- BAL
 def test_bal_round_trip_and_adjustment(tmp_path):
-    p = read_bal(BAL_DIR / "problem-49-7776-pre.txt")
+    p = read_bal(BAL_DIR / "problem-49-7776-pre.txt.bz2")
     assert (len(p.cameras), len(p.points), p.n_obs) == (49, 7776, 31843)
     out = tmp_path / "copy.txt"
     write_bal(out, p)
@@ -228,7 +228,7 @@ def test_cli_adjust_bal(tmp_path):
     from photokit.cli import main
 
     out = tmp_path / "r.json"
-    path = BAL_DIR / "trafalgar-21-11315-psba-nodist.txt"
+    path = BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2"
     assert main(["adjust", str(path), "--json", str(out), "--max-iter", "5"]) == 0
     d = json.loads(out.read_text())
     assert d["cameras"] == 21 and d["final_cost"] < 1e-2 * d["initial_cost"]
