@@ -96,3 +96,17 @@ def rotation(a, name: str, tol: float = 1e-6) -> np.ndarray:
             "(e.g. photokit.rotation.nearest_rotation)."
         )
     return R
+
+
+def paired(a, da: int, name_a: str, b, db: int, name_b: str, *, need: int = 0, what: str = "this",
+           unit: str = "correspondences"):
+    """Two point arrays of one correspondence set: ``(N, da)`` and ``(N, db)``, the same N >= ``need``."""
+    from .errors import TooFewPointsError
+
+    A, _ = points(a, da, name_a, allow_single=False)
+    B, _ = points(b, db, name_b, allow_single=False)
+    if len(A) != len(B):
+        raise ShapeError(f"{name_a} and {name_b} must hold the same number of points, got {len(A)} and {len(B)}.")
+    if len(A) < need:
+        raise TooFewPointsError(f"{what} needs at least {need} {unit}, got {len(A)}.")
+    return A, B

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _validate as _v
 from .collinearity import decompose_projection, project_homogeneous
-from .errors import DegenerateConfigurationError, ShapeError, TooFewPointsError
+from .errors import DegenerateConfigurationError, ShapeError
 from .rotation import matrix_to_rotvec, rotvec_to_matrix
 
 __all__ = ["dlt", "dlt_parameters", "projection_from_dlt_parameters", "refine_projection", "ProjectionFit",
@@ -86,13 +86,8 @@ def dlt(x, X, *, min_thickness: float = 1e-3) -> np.ndarray:
     >>> bool(np.allclose(P / P[0, 0], P0 / P0[0, 0]))
     True
     """
-    xa, _ = _v.points(x, 2, "x", allow_single=False)
-    Xa, _ = _v.points(X, 3, "X", allow_single=False)
-    if len(xa) != len(Xa):
-        raise ShapeError(f"x and X must hold the same number of points, got {len(xa)} and {len(Xa)}.")
+    xa, Xa = _v.paired(x, 2, "x", X, 3, "X", need=6, what="the DLT (11 unknowns)", unit="points")
     n = len(xa)
-    if n < 6:
-        raise TooFewPointsError(f"the DLT needs at least 6 points (11 unknowns), got {n}.")
     thick = planarity(Xa)
     if thick < min_thickness:
         raise DegenerateConfigurationError(
@@ -179,12 +174,7 @@ def refine_projection(P, x, X, *, weights=None) -> ProjectionFit:
     """
     from .lsq import adjust_nonlinear
 
-    xa, _ = _v.points(x, 2, "x", allow_single=False)
-    Xa, _ = _v.points(X, 3, "X", allow_single=False)
-    if len(xa) != len(Xa):
-        raise ShapeError(f"x and X must hold the same number of points, got {len(xa)} and {len(Xa)}.")
-    if len(xa) < 6:
-        raise TooFewPointsError(f"refining P needs at least 6 points, got {len(xa)}.")
+    xa, Xa = _v.paired(x, 2, "x", X, 3, "X", need=6, what="refining P", unit="points")
     K, R, X0 = decompose_projection(P)
     # if the points are behind this P (third coordinate negative), flip R to the other side
     q0 = np.concatenate([[K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]], matrix_to_rotvec(R), X0])

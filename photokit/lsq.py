@@ -798,13 +798,7 @@ class Transform2D:
 
 
 def _pairs(src, dst, need):
-    s, _ = _v.points(src, 2, "src", allow_single=False)
-    d, _ = _v.points(dst, 2, "dst", allow_single=False)
-    if len(s) != len(d):
-        raise ShapeError(f"src and dst must hold the same number of points, got {len(s)} and {len(d)}.")
-    if len(s) < need:
-        raise TooFewPointsError(f"at least {need} point pairs are needed, got {len(s)}.")
-    return s, d
+    return _v.paired(src, 2, "src", dst, 2, "dst", need=need, what="the transformation", unit="point pairs")
 
 
 def similarity_2d(src, dst, P=None, *, sigma0_prior: float = 1.0) -> Transform2D:

@@ -309,13 +309,8 @@ def resect(x, X, c, xp=0.0, yp=0.0, initial=None, weights=None, *, method: str =
     """
     from .lsq import adjust_nonlinear
 
-    xa, _ = _v.points(x, 2, "x", allow_single=False)
-    Xa, _ = _v.points(X, 3, "X", allow_single=False)
-    if len(xa) != len(Xa):
-        raise ShapeError(f"x and X must hold the same number of points, got {len(xa)} and {len(Xa)}.")
+    xa, Xa = _v.paired(x, 2, "x", X, 3, "X", need=3, what="space resection (6 unknowns)", unit="points")
     n = len(xa)
-    if n < 3:
-        raise TooFewPointsError(f"space resection needs at least 3 points (6 unknowns), got {n}.")
     c = _v.scalar(c, "c", positive=True)
     xp, yp = float(xp), float(yp)
     if initial is None:
@@ -377,13 +372,8 @@ def resect_ransac(x, X, c, xp=0.0, yp=0.0, *, threshold: float, confidence: floa
 
     The number of trials adapts to the inlier ratio found so far (``confidence``).
     """
-    xa, _ = _v.points(x, 2, "x", allow_single=False)
-    Xa, _ = _v.points(X, 3, "X", allow_single=False)
+    xa, Xa = _v.paired(x, 2, "x", X, 3, "X", need=4, what="RANSAC resection", unit="points")
     n = len(xa)
-    if n != len(Xa):
-        raise ShapeError(f"x and X must hold the same number of points, got {n} and {len(Xa)}.")
-    if n < 4:
-        raise TooFewPointsError(f"RANSAC resection needs at least 4 points, got {n}.")
     rng = np.random.default_rng(rng)
     best = np.zeros(n, bool)
     trials, needed = 0, max_trials

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as _v
-from .errors import DegenerateConfigurationError, ShapeError, TooFewPointsError
+from .errors import DegenerateConfigurationError, ShapeError
 from .lsq import affine_2d, similarity_2d
 from .rotation import matrix_to_opk, opk_jacobian, opk_to_matrix, unvec
 
@@ -30,12 +30,7 @@ __all__ = ["similarity_closed_form", "Helmert3D", "helmert_3d", "procrustes", "P
 
 
 def _pairs(x, X, need):
-    a, _ = _v.points(x, 3, "x", allow_single=False)
-    b, _ = _v.points(X, 3, "X", allow_single=False)
-    if len(a) != len(b):
-        raise ShapeError(f"x and X must hold the same number of points, got {len(a)} and {len(b)}.")
-    if len(a) < need:
-        raise TooFewPointsError(f"a 3D similarity needs at least {need} common points, got {len(a)}.")
+    a, b = _v.paired(x, 3, "x", X, 3, "X", need=need, what="a 3D similarity", unit="common points")
     sv = np.linalg.svd(a - a.mean(0), compute_uv=False)
     if sv[1] <= 1e-9 * sv[0]:
         raise DegenerateConfigurationError("the common points are collinear: the rotation about their line is "

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as _v
-from .errors import DegenerateConfigurationError, ShapeError, TooFewPointsError
+from .errors import DegenerateConfigurationError, ShapeError
 from .rotation import opk_to_matrix, skew
 
 __all__ = ["normalized_coordinates", "fundamental_8pt", "fundamental_7pt", "fundamental_from_projections",
@@ -33,13 +33,7 @@ _D = np.diag([1.0, -1.0, -1.0])
 
 
 def _pairs(x1, x2, need: int, what: str):
-    a, _ = _v.points(x1, 2, "x1", allow_single=False)
-    b, _ = _v.points(x2, 2, "x2", allow_single=False)
-    if len(a) != len(b):
-        raise ShapeError(f"x1 and x2 must hold the same number of points, got {len(a)} and {len(b)}.")
-    if len(a) < need:
-        raise TooFewPointsError(f"{what} needs at least {need} correspondences, got {len(a)}.")
-    return a, b
+    return _v.paired(x1, 2, "x1", x2, 2, "x2", need=need, what=what)
 
 
 def normalized_coordinates(x, c, xp=0.0, yp=0.0) -> np.ndarray:
