@@ -13,7 +13,7 @@ import numpy as np
 
 from .camera import InteriorOrientation, distortion_offset
 
-__all__ = ["plot_frame", "plot_camera", "plot_distortion_field", "plot_image", "set_axes_equal"]
+__all__ = ["plot_frame", "plot_camera", "plot_distortion_field", "plot_image", "plot_residuals", "set_axes_equal"]
 
 
 def plot_frame(ax, R, origin, *, length: float = 1.0, labels=("x", "y", "z"),
@@ -93,3 +93,23 @@ def set_axes_equal(ax):
     ax.set_ylim3d(centre[1] - r, centre[1] + r)
     ax.set_zlim3d(centre[2] - r, centre[2] + r)
     return ax
+
+
+def plot_residuals(ax, xy, residuals, *, exaggerate=None, format_size=None, color="tab:red", title=None):
+    """Residual vectors of one image, drawn at their image points and exaggerated to be seen
+    (the factor is returned and put in the title)."""
+    xy = np.asarray(xy, float)
+    v = np.asarray(residuals, float)
+    span = np.ptp(xy, axis=0).max() if format_size is None else max(format_size)
+    mag = np.hypot(v[:, 0], v[:, 1])
+    if exaggerate is None:
+        exaggerate = 0.05 * span / max(np.percentile(mag, 95), 1e-300)
+    ax.plot(xy[:, 0], xy[:, 1], ".", ms=2, color="0.5")
+    ax.quiver(xy[:, 0], xy[:, 1], exaggerate * v[:, 0], exaggerate * v[:, 1], angles="xy", scale_units="xy",
+              scale=1.0, color=color, width=0.003)
+    if format_size is not None:
+        w, h = format_size
+        ax.plot([-w / 2, w / 2, w / 2, -w / 2, -w / 2], [-h / 2, -h / 2, h / 2, h / 2, -h / 2], "k-", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_title(f"{title + ': ' if title else ''}residuals x {exaggerate:.0f}")
+    return exaggerate

@@ -400,3 +400,40 @@ def test_ce597_four_images_in_two_strips():
     assert np.all(np.abs(N[:24, 24:]) > 0)
     r = solve(p, method="gn")
     np.testing.assert_allclose(r.points[:4], tie, atol=1e-7)
+
+
+@pytest.mark.parametrize("rotation", ["opk", "euler", "axis-angle"])
+def test_collinearity_model_parametrisations_central_differences(rotation, rng):
+    cm = CollinearityModel(c=np.array([120.0]), xp=np.array([0.05]), yp=np.array([-0.02]), rotation=rotation)
+    n = 5
+    pose = np.column_stack([rng.normal(size=(n, 3)) * 0.2, rng.normal(size=(n, 2)) * 10, 900 + rng.normal(size=n)])
+    X = np.column_stack([rng.normal(size=(n, 2)) * 100, rng.normal(size=n)])
+    _, Jc, JX = cm.evaluate(pose, X)
+    for i in range(n):
+        fd = central_diff(lambda q, i=i: cm.evaluate(q[None], X[i:i + 1], jacobians=False)[0][0], pose[i])
+        np.testing.assert_allclose(Jc[i], fd, rtol=1e-6, atol=1e-7)
+    if rotation == "axis-angle":  # the same camera as opk through the matrix
+        from photokit.rotation import matrix_to_opk, rotvec_to_matrix
+
+        M = rotvec_to_matrix(pose[0, :3])
+        xy = cm.evaluate(pose[:1], X[:1], jacobians=False)[0]
+        np.testing.assert_allclose(xy[0], col.project(X[0], M, pose[0, 3:], 120.0, 0.05, -0.02), atol=1e-12)
+        assert cm.names[:3] == ("r1", "r2", "r3") and matrix_to_opk(M) is not None
+
+
+def test_a_block_in_the_axis_angle_parametrisation_gives_the_same_adjustment():
+    from photokit.rotation import matrix_to_rotvec
+    from photokit.rotation import opk_to_matrix as opk
+
+    rng = np.random.default_rng(9)
+    poses, X, ci, pi, obs = _block(rng, noise=0.002)
+    ctrl = _control(X, rng, 8)
+    kw = dict(sigma=0.002, prior_points=ctrl, prior_X=X[ctrl], prior_sigma=np.full((8, 3), 0.01))
+    p1 = _problem(poses, X, ci, pi, obs, rng, **kw)
+    p2 = Problem(model=CollinearityModel(c=np.array([100.0]), xp=np.array([0.0]), yp=np.array([0.0]),
+                                         rotation="axis-angle"),
+                 cameras=np.column_stack([matrix_to_rotvec(opk(*p1.cameras[:, :3].T)), p1.cameras[:, 3:]]),
+                 points=p1.points, cam_idx=ci, pt_idx=pi, obs=obs, **kw)
+    r1, r2 = solve(p1), solve(p2)
+    assert r1.final_cost == pytest.approx(r2.final_cost, rel=1e-9)
+    np.testing.assert_allclose(r1.points, r2.points, atol=1e-7)

@@ -95,8 +95,9 @@ class BALModel:
 class CollinearityModel:
     """Photogrammetric collinearity with a known interior orientation per camera.
 
-    Parameters per image: ``(a1, a2, a3, X0, Y0, Z0)`` with ``M = opk_to_matrix(a)`` (``"opk"``) or
-    ``euler_to_matrix(a)`` (``"euler"``).  ``c, xp, yp`` are ``(n_cameras,)`` arrays; each
+    Parameters per image: ``(a1, a2, a3, X0, Y0, Z0)`` with ``M = opk_to_matrix(a)`` (``"opk"``),
+    ``euler_to_matrix(a)`` (``"euler"``) or ``rotvec_to_matrix(a)`` (``"axis-angle"``, a rotation
+    vector; no gimbal lock).  Only ``D R`` changes between them.  ``c, xp, yp`` are ``(n_cameras,)`` arrays; each
     observation names its camera through ``camera_of_image``.
     """
 
@@ -108,7 +109,7 @@ class CollinearityModel:
 
     @property
     def names(self):
-        a = ("omega", "phi", "kappa")
+        a = ("r1", "r2", "r3") if self.rotation == "axis-angle" else ("omega", "phi", "kappa")
         return (*a, "X0", "Y0", "Z0")
 
     def _R(self, a):
@@ -116,7 +117,9 @@ class CollinearityModel:
             return opk_to_matrix(a[:, 0], a[:, 1], a[:, 2]), opk_jacobian(a[:, 0], a[:, 1], a[:, 2])
         if self.rotation == "euler":
             return euler_to_matrix(a[:, 0], a[:, 1], a[:, 2]), euler_jacobian(a[:, 0], a[:, 1], a[:, 2])
-        raise ValueError(f"rotation must be 'opk' or 'euler', got {self.rotation!r}")
+        if self.rotation == "axis-angle":
+            return rotvec_to_matrix(a), None
+        raise ValueError(f"rotation must be 'opk', 'euler' or 'axis-angle', got {self.rotation!r}")
 
     def evaluate(self, cam, X, *, camera=None, jacobians: bool = True):
         """``(xy, J_pose, J_X)`` for image rows ``cam`` (N, 6), points ``X`` (N, 3) and the camera
@@ -136,8 +139,10 @@ class CollinearityModel:
         Dn[:, 0, 2] = c * U / W**2
         Dn[:, 1, 1] = -c / W
         Dn[:, 1, 2] = c * V / W**2
-        # d UVW / d angles: columns (D' kron I3) DM  -> sum_j D_j DM[3j + i, a]
-        dUVW = np.einsum("nj,njia->nia", D, DM.reshape(n, 3, 3, 3))
+        if DM is None:  # rotation vector: d(M D)/dr = -M [D]x J_r(r)
+            dUVW = rotvec_point_jacobian(cam[:, 0:3], D, M)
+        else:  # d UVW / d angles: columns (D' kron I3) DM  -> sum_j D_j DM[3j + i, a]
+            dUVW = np.einsum("nj,njia->nia", D, DM.reshape(n, 3, 3, 3))
         Jc = np.empty((n, 2, 6))
         Jc[:, :, 0:3] = Dn @ dUVW
         Jc[:, :, 3:6] = -(Dn @ M)
