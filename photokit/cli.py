@@ -37,7 +37,8 @@ def _demo(args) -> int:
     rng = np.random.default_rng(args.seed)
     out = []
     p = out.append
-    p(f"photokit {__version__} demo -- chapters 01-04 (rotations, collinearity, least squares, resection)\n")
+    p(f"photokit {__version__} demo -- chapters 01-06 (rotations, collinearity, least squares, resection, two views, "
+      "bundle)\n")
     w, ph, k = np.deg2rad([2.0, -1.5, 30.0])
     M = opk_to_matrix(w, ph, k)
     p("1. Rotation M = M_kappa M_phi M_omega for omega, phi, kappa = 2.0, -1.5, 30.0 deg:")
@@ -99,7 +100,28 @@ def _demo(args) -> int:
     for line in str(resect(smp["x"], smp["X"], smp["c"])).splitlines()[1:]:
         p("   " + line.strip())
     p("")
-    p("Next rungs (two views, bundle, CRO-BBA) arrive with their chapters.")
+    from .bundle import report, solve
+    from .datasets import path as data_path
+    from .io import read_dbat
+    from .twoview import relative_orientation
+
+    rel = load_json("dewitt_relor_sample")["input"]
+    pts = np.array(list(rel["points_xl_yl_xr_yr"].values()))
+    ro = relative_orientation(pts[:, :2], pts[:, 2:], rel["f_mm"])
+    p("6. Wolf's relative orientation of DeWitt's stereo pair (6 points, r = 1)")
+    angs = np.array2string(np.rad2deg([ro.omega, ro.phi, ro.kappa]), precision=4)
+    p(f"   by = {ro.by:.4f} mm, bz = {ro.bz:.4f} mm, omega/phi/kappa = {angs} deg, sigma0 = {1000 * ro.sigma0:.2f} um")
+    p("")
+    p("7. Bundle block adjustment of DBAT's Strasbourg block (resection + intersection initial values)")
+    pj = read_dbat(data_path("dbat_sxb"))
+    res = solve(pj.problem)
+    rep = report(pj.problem, res, check_points=pj.check, check_X=pj.check_X)
+    p(f"   {len(pj.problem.cameras)} images, {len(pj.problem.points)} points, {pj.problem.n_obs} image points: "
+      f"sigma0 = {res.sigma0:.3f}, redundancy {res.redundancy}, {res.iterations} iterations")
+    chk = np.round(np.sqrt(np.mean(rep.check_differences**2, axis=0)), 3)
+    p(f"   check points: RMS difference X, Y, Z = {chk} m")
+    p("")
+    p("Next: self-calibration and the CRO-BBA experiment on a multi-camera rig (chapters 07-08).")
     print("\n".join(out))
     return 0
 
