@@ -110,3 +110,16 @@ def paired(a, da: int, name_a: str, b, db: int, name_b: str, *, need: int = 0, w
     if len(A) < need:
         raise TooFewPointsError(f"{what} needs at least {need} {unit}, got {len(A)}.")
     return A, B
+
+
+def coordinate_weights(weights, n: int, k: int):
+    """Weights of ``n`` points with ``k`` coordinates each, given per point ``(n,)``, per coordinate
+    ``(n, k)`` or flattened ``(k n,)``; returned flattened point by point (``None`` stays ``None``)."""
+    if weights is None:
+        return None
+    w = finite(as_float_array(weights, "weights"), "weights")
+    if w.shape == (n,):
+        return np.repeat(w, k)
+    if w.shape in ((n, k), (k * n,)):
+        return w.ravel()
+    raise ShapeError(f"weights must be ({n},) per point, ({n}, {k}) or ({k * n},) per coordinate, got {w.shape}.")

@@ -184,10 +184,7 @@ def refine_projection(P, x, X, *, weights=None) -> ProjectionFit:
         Pq = Kq @ Rq @ np.column_stack([np.eye(3), -Cq])
         return project_homogeneous(Pq, Xa).ravel()
 
-    w = None
-    if weights is not None:
-        w = _v.finite(_v.as_float_array(weights, "weights"), "weights")
-        w = np.repeat(w, 2) if w.shape == (len(xa),) else w
+    w = _v.coordinate_weights(weights, len(xa), 2)
     res = adjust_nonlinear(f, q0, xa.ravel(), w, method="lm", names=("fx", "s", "cx", "fy", "cy", "r1", "r2", "r3",
                                                                          "X0", "Y0", "Z0"))
     Kf, Rf, Cf = _unpack(res.x)

@@ -319,15 +319,7 @@ def resect(x, X, c, xp=0.0, yp=0.0, initial=None, weights=None, *, method: str =
     else:
         q0 = _v.vector(initial, 6, "initial")
         how = "given"
-    w = None
-    if weights is not None:
-        w = _v.finite(_v.as_float_array(weights, "weights"), "weights")
-        if w.shape == (n,):
-            w = np.repeat(w, 2)
-        elif w.shape == (n, 2):
-            w = w.ravel()
-        elif w.shape != (2 * n,):
-            raise ShapeError(f"weights must be (N,), (N, 2) or (2N,), got {w.shape}.")
+    w = _v.coordinate_weights(weights, n, 2)
 
     def f(q):
         return project(Xa, opk_to_matrix(*q[:3]), q[3:], c, xp, yp, allow_behind=True).ravel()

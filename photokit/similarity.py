@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as _v
-from .errors import DegenerateConfigurationError, ShapeError
+from .errors import DegenerateConfigurationError
 from .lsq import affine_2d, similarity_2d
 from .rotation import matrix_to_opk, opk_jacobian, opk_to_matrix, unvec
 
@@ -124,15 +124,7 @@ def helmert_3d(x, X, *, weights=None, initial=None) -> Helmert3D:
         q0 = np.concatenate([[s0], matrix_to_opk(R0.T), T0])
     else:
         q0 = _v.vector(initial, 7, "initial")
-    w = None
-    if weights is not None:
-        w = _v.finite(_v.as_float_array(weights, "weights"), "weights")
-        if w.shape == (n,):
-            w = np.repeat(w, 3)
-        elif w.shape == (n, 3):
-            w = w.ravel()
-        elif w.shape != (3 * n,):
-            raise ShapeError(f"weights must be (N,), (N, 3) or (3N,), got {w.shape}.")
+    w = _v.coordinate_weights(weights, n, 3)
 
     def f(q):
         return (q[0] * a @ opk_to_matrix(*q[1:4]) + q[4:]).ravel()

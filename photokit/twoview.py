@@ -477,13 +477,7 @@ def relative_orientation(x_left, x_right, c, xp=0.0, yp=0.0, *, bx=None, method:
         return RelativeOrientation(float(by), float(bz), float(w), float(p), float(k), bx, c, res.sigma0,
                                    res.redundancy, res.cov, Xm, resid, res.iterations, method, res)
 
-    w_all = None
-    if weights is not None:
-        w_all = _v.finite(_v.as_float_array(weights, "weights"), "weights")
-        if w_all.shape == (n,):
-            w_all = np.repeat(w_all, 4)
-        elif w_all.shape != (4 * n,):
-            raise ShapeError(f"weights must be (N,) or (4N,), got {w_all.shape}.")
+    w_all = _v.coordinate_weights(weights, n, 4)
 
     def unpack(qq):
         return qq[:5], qq[5:].reshape(n, 3)

@@ -287,15 +287,23 @@ def _inv3(A):
         return co / det[:, None, None], det
 
 
-def _reduce(p, st, U, V, W):
-    """The reduced camera system ``S = U - W V^-1 W'`` (all camera-side columns), with ``V^-1`` and
-    the sparse ``Y = W V^-1`` and ``W``; ``None`` if a point block is singular."""
+def _point_inverses(st, V):
+    """``V^-1`` block by block for the free points (zero for fixed ones); ``None`` if one is singular."""
     free = st.free_pt
     Vinv = np.zeros_like(V)
     Vi, det = _inv3(V[free])
     if np.any(~(det > 0)):
         return None
     Vinv[free] = Vi
+    return Vinv
+
+
+def _reduce(p, st, U, V, W):
+    """The reduced camera system ``S = U - W V^-1 W'`` (all camera-side columns), with ``V^-1`` and
+    the sparse ``Y = W V^-1`` and ``W``; ``None`` if a point block is singular."""
+    Vinv = _point_inverses(st, V)
+    if Vinv is None:
+        return None
     Y = np.einsum("mij,mjk->mik", W, Vinv[p.pt_idx[st.o]])  # (m, pc, 3)
     shape = (st.nc, 3 * st.n_pt)
     Ys = st.sp.csr_matrix((Y.ravel(), (st.W_rows, st.W_cols)), shape=shape)
@@ -306,12 +314,9 @@ def _reduce(p, st, U, V, W):
 def _reduce_fast(st, U, V, W, gc, gp):
     """``S = U - W V^-1 W'`` and ``b = gc - W V^-1 gp`` by camera-pair blocks (no sparse products);
     returns ``(S, b, Vinv)`` or ``None`` if a point block is singular."""
-    free = st.free_pt
-    Vinv = np.zeros_like(V)
-    Vi, det = _inv3(V[free])
-    if np.any(~(det > 0)):
+    Vinv = _point_inverses(st, V)
+    if Vinv is None:
         return None
-    Vinv[free] = Vi
     Y = W @ Vinv[st.o_pt]  # (m, pc, 3)
     # one GEMM per camera pair: block(ca, cb) = [Y_a ...] [W_b ...]' over its observation pairs
     # rows 3o + k hold column k of Y_o (resp. W_o): gathering the pairs is a contiguous row gather
