@@ -619,7 +619,9 @@ def test_self_calibration_recovers_the_camera_and_reports_significance():
 def test_shared_block_schur_reduction_equals_the_dense_normal_equations():
     """The sparse-product Schur path (shared rows) gives the dense Gauss-Newton step."""
     from photokit.bundle import SelfCalibrationModel, design_matrix
-    from photokit.bundle.solver import _assemble, _step, _Structure
+    from photokit.bundle.linear import schur_step as _step
+    from photokit.bundle.normal import Structure as _Structure
+    from photokit.bundle.normal import assemble as _assemble
 
     rng = np.random.default_rng(22)
     poses, X, truth, ci, pi, meas = _selfcal_block(rng, noise=1e-3)

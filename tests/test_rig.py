@@ -271,7 +271,7 @@ def test_experiment_is_deterministic_and_independent_of_workers(tmp_path):
 
 def test_banded_cholesky_after_rcm_equals_the_dense_factorisation(monkeypatch):
     """The envelope ('sparse when large') factorisation of the reduced system gives the dense step."""
-    from photokit.bundle.solver import _Structure
+    from photokit.bundle.normal import Structure as _Structure
 
     truth = cro_block(SMALL)
     tr = cro_trial(truth, 1.0, seed=2)

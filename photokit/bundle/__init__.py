@@ -5,9 +5,11 @@
 """
 
 from .models import INTERIOR_NAMES, BALModel, CollinearityModel, SelfCalibrationModel, rotvec_point_jacobian
+from .normal import inner_constraint_basis
+from .problem import Problem, cost
 from .report import Precision, Report, design_matrix, precision, report
 from .robust import BundleSnooping, RobustBundle, normalized_residuals, snoop_bundle, solve_robust, subset
-from .solver import BundleResult, Problem, cost, inner_constraint_basis, solve
+from .solver import BundleResult, solve
 
 __all__ = ["BALModel", "CollinearityModel", "SelfCalibrationModel", "INTERIOR_NAMES",
            "inner_constraint_basis", "rotvec_point_jacobian", "Problem", "BundleResult", "solve", "cost",

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DatumDefectError
-from .solver import BundleResult, Problem, _assemble, _bordered, _columns, _reduce, _Structure, inner_constraint_basis
+from .normal import Structure, assemble, bordered, columns, inner_constraint_basis, reduce
+from .problem import Problem
+from .solver import BundleResult
 
 __all__ = ["Precision", "precision", "Report", "report", "design_matrix"]
 
@@ -65,10 +67,10 @@ def precision(problem: Problem, result: BundleResult, *, sigma0: float | None = 
     """
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-    st = _Structure(problem)
-    _, U, _, V, _, W = _assemble(problem, st, result.cameras, result.points, result.shared)
+    st = Structure(problem)
+    _, U, _, V, _, W = assemble(problem, st, result.cameras, result.points, result.shared)
     free = st.free_pt
-    red = _reduce(problem, st, U, V, W)
+    red = reduce(problem, st, U, V, W)
     if red is None:
         raise DatumDefectError("a point's normal block is singular at the solution: it is not determined.")
     S, Vinv, Ys, _ = red
@@ -79,7 +81,7 @@ def precision(problem: Problem, result: BundleResult, *, sigma0: float | None = 
     Ysf = Ys[f].toarray()
     if result.datum == "inner":
         G = inner_constraint_basis(result.points, free)
-        E, H = _bordered(st, W @ Vinv[st.o_pt], Vinv, G)
+        E, H = bordered(st, W @ Vinv[st.o_pt], Vinv, G)
         K = np.block([[Sf, -E[f]], [-E[f].T, -H]])
         ev = np.abs(np.linalg.eigvalsh(K))
         if ev.min() <= 1e-13 * ev.max():
@@ -138,7 +140,7 @@ def design_matrix(problem: Problem, cameras=None, points=None, shared=None, *, u
     _, Jc, JX = problem.evaluate(cameras, points, shared)
     s = 1.0 / problem.sigma
     Jc, JX = Jc * s[:, None, None], JX * s[:, None, None]
-    cols_c, nc, fixed = _columns(problem)
+    cols_c, nc, fixed = columns(problem)
     n, q = len(problem.obs), cols_c.shape[1]
     rows = np.repeat(np.arange(2 * n).reshape(n, 2, 1), q + 3, axis=2)
     cc = np.broadcast_to(cols_c[:, None, :], (n, 2, q))

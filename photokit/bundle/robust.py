@@ -19,7 +19,9 @@ import numpy as np
 
 from ..errors import DatumDefectError
 from ..lsq import robust_weights
-from .solver import BundleResult, Problem, _assemble, _reduce, _Structure, solve
+from .normal import Structure, assemble, reduce
+from .problem import Problem
+from .solver import BundleResult, solve
 
 __all__ = ["BundleSnooping", "normalized_residuals", "snoop_bundle", "RobustBundle", "solve_robust", "subset"]
 
@@ -53,9 +55,9 @@ def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
     from scipy.stats import norm
 
-    st = _Structure(problem)
-    _, U, _, V, _, W = _assemble(problem, st, result.cameras, result.points, result.shared)
-    red = _reduce(problem, st, U, V, W)
+    st = Structure(problem)
+    _, U, _, V, _, W = assemble(problem, st, result.cameras, result.points, result.shared)
+    red = reduce(problem, st, U, V, W)
     if red is None:
         raise DatumDefectError("a point is not determined at the solution.")
     S, Vinv, Ys, _ = red

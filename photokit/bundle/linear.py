@@ -1,0 +1,109 @@
+"""Linear solvers of the (damped) reduced camera system (chapter 06).
+
+:func:`schur_step` solves the damped normal equations by the Schur complement over the points:
+dense Cholesky of the Jacobi-scaled reduced system for small blocks, banded Cholesky after a
+reverse Cuthill-McKee ordering when that is cheaper, and the system bordered by inner constraints
+for the minimum-norm datum.  The points follow by back-substitution.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .normal import bordered, reduce_fast
+
+__all__ = ["schur_step"]
+
+
+def schur_step(p, st, U, gc, V, gp, W, lam, marquardt=True, G=None):
+    """Solve the damped normal equations by the Schur complement; return (dc, dp, Sf) or None."""
+    import warnings
+
+    from scipy.linalg import LinAlgError, LinAlgWarning, cho_factor, cho_solve
+    from scipy.linalg import solve as dense_solve
+
+    # damping of U only touches its diagonal: it is added to the reduced matrix after the reduction
+    Vd = V.copy()
+    dUd = None
+    if lam > 0:
+        dU = np.diag(U).copy()
+        dV = np.diagonal(V, axis1=1, axis2=2).copy()
+        if marquardt:
+            dUd = lam * np.maximum(dU, 1e-12 * max(dU.max(), 1.0))
+            Vd[:, [0, 1, 2], [0, 1, 2]] += lam * np.maximum(dV, 1e-12)
+        else:
+            dUd = np.full(len(dU), float(lam))
+            Vd[:, [0, 1, 2], [0, 1, 2]] += lam
+    red = reduce_fast(st, U, Vd, W, gc, gp)
+    if red is None:
+        return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
+    S, b, Vinv, Y = red
+    if dUd is not None:
+        S[np.diag_indices_from(S)] += dUd
+    free = st.free_pt
+    f = st.free_c
+    Sf = S if len(f) == st.nc else S[np.ix_(f, f)]
+    # Jacobi scaling: camera parameters differ by many orders of magnitude (f ~ 1e3 next to k2 ~ 1e-7)
+    d = np.sqrt(np.diag(Sf))
+    if not np.all(d > 0):
+        return None, "the reduced camera system is not positive definite"
+    dc = np.zeros(st.nc)
+    mu = None
+    if G is None:
+        if st.band is not None:  # banded Cholesky in the reverse Cuthill-McKee order
+            from scipy.linalg import cho_solve_banded, cholesky_banded
+
+            perm, bw, flat = st.band
+            nf = len(f)
+            dp_ = d[perm]
+            ab = np.zeros((bw + 1, nf))
+            Sr = Sf.ravel()
+            for i in range(bw + 1):
+                ab[i, :nf - i] = Sr[flat[i]] / (dp_[i:] * dp_[:nf - i])
+            try:
+                cb = cholesky_banded(ab, lower=True, overwrite_ab=True, check_finite=False)
+            except LinAlgError:
+                return None, "the reduced camera system is not positive definite"
+            x = cho_solve_banded((cb, True), (b[f] / d)[perm], check_finite=False)
+            sol = np.empty(nf)
+            sol[perm] = x
+            dc[f] = sol / d
+        else:
+            A = Sf  # a fresh array (never U itself): scaled and factorised in place
+            A /= d[:, None]
+            A /= d[None, :]
+            try:
+                cf = cho_factor(A, lower=True, check_finite=False, overwrite_a=True)
+            except LinAlgError:
+                return None, "the reduced camera system is not positive definite"
+            dc[f] = cho_solve(cf, b[f] / d, check_finite=False) / d
+        Sf = None
+    else:
+        E, H = bordered(st, Y, Vinv, G)
+        dmu = np.einsum("nki,nkl,nl->i", G, Vinv, gp)
+        nf = len(f)
+        K = np.zeros((nf + 7, nf + 7))
+        K[:nf, :nf] = Sf
+        K[:nf, nf:] = -E[f]
+        K[nf:, :nf] = -E[f].T
+        K[nf:, nf:] = -H
+        dd = np.sqrt(np.abs(np.diag(K)))
+        dd[dd == 0] = 1.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", LinAlgWarning)
+            try:
+                sol = dense_solve(K / np.outer(dd, dd), np.r_[b[f], -dmu] / dd, assume_a="sym",
+                                  check_finite=False) / dd
+            except (LinAlgError, LinAlgWarning):
+                return None, "the reduced camera system bordered by the inner constraints is singular"
+        dc[f] = sol[:nf]
+        mu = sol[nf:]
+    wd = (np.swapaxes(W, 1, 2) @ dc[st.o_cols][:, :, None])[:, :, 0]  # (m, 3): W_o' dc
+    t = np.zeros((st.n_pt, 3))
+    np.add.at(t, st.o_pt, wd)
+    rhs = gp - t
+    if mu is not None:
+        rhs = rhs - G @ mu
+    dp = (Vinv @ rhs[:, :, None])[:, :, 0]
+    dp[~free] = 0.0
+    return (dc, dp, Sf), ""

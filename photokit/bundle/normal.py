@@ -1,0 +1,322 @@
+r"""Structure and normal equations of the linearised bundle (chapter 06).
+
+The normal equations, with camera-side unknowns ``c`` and points ``p`` (Schindler eqs. 30-32),
+
+.. math::
+    \begin{bmatrix} U & W \\ W^\top & V \end{bmatrix}
+    \begin{bmatrix} \delta c \\ \delta p \end{bmatrix} =
+    \begin{bmatrix} g_c \\ g_p \end{bmatrix},
+
+have a block-diagonal ``V`` (one 3x3 block per point), so the points are eliminated -- the *reduced
+camera system* ``(U - W V^{-1} W^\top)\,\delta c = g_c - W V^{-1} g_p``.  :class:`Structure` is the
+index bookkeeping computed once per problem, :func:`assemble` the per-observation blocks (vectorised
+numpy), :func:`reduce` / :func:`reduce_fast` the Schur complement and :func:`bordered` the blocks that
+border it for inner constraints.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .problem import Problem
+
+__all__ = ["Structure", "columns", "assemble", "inv3", "point_inverses", "reduce", "reduce_fast",
+           "inner_constraint_basis", "bordered"]
+
+
+def columns(p: Problem):
+    """The camera-side columns each observation touches, ``(n_obs, q)``, in the vector
+    ``[cameras.ravel(), shared.ravel()]``; its length and which of its entries are fixed."""
+    pc = p.model.n_params
+    ps = p.shared.shape[1] if p.shared.size else 0
+    n0 = len(p.cameras) * pc
+    cols = p.cam_idx[:, None] * pc + np.arange(pc)[None, :]
+    if ps:
+        cols = np.concatenate([cols, n0 + p.shared_idx[:, None] * ps + np.arange(ps)[None, :]], axis=1)
+    fixed = np.concatenate([p.fixed_params.ravel(), p.fixed_shared.ravel()])
+    return cols, n0 + p.shared.size, fixed
+
+
+class Structure:
+    """Index bookkeeping computed once per problem.
+
+    The camera-side vector is ``[cameras.ravel(), shared.ravel()]``; ``cols`` (n_obs, q) holds the
+    columns each observation touches.  Two reductions: with no shared block and few images the
+    off-diagonal Schur blocks are one GEMM per image pair (BAL); otherwise ``W V^-1 W'`` is a sparse
+    product whose CSR pattern is computed here once (rigs, self-calibration, large blocks)."""
+
+    def __init__(self, p: Problem):
+        import scipy.sparse as sp
+
+        self.sp = sp
+        pc = p.model.n_params
+        ps = p.shared.shape[1] if p.shared.size else 0
+        self.pc, self.ps = pc, ps
+        n_img, n_pt = len(p.cameras), len(p.points)
+        self.n0 = n_img * pc
+        cols, self.nc, self.fixed = columns(p)
+        self.free_c = np.flatnonzero(~self.fixed)
+        self.any_fixed = bool(self.fixed.any())
+        self.cols = cols  # (n, q)
+        self.q = cols.shape[1]
+        self.free_pt = ~p.fixed_points
+        self.obs_free_pt = self.free_pt[p.pt_idx]
+        self.n_pt = n_pt
+        self.n_img = n_img
+        n = len(p.obs)
+        o = np.flatnonzero(self.obs_free_pt)
+        self.o = o
+        self.all_free_pt = len(o) == n
+        self.o_pt = p.pt_idx[o]
+        self.o_cols = cols[o]
+        q = self.q
+        # sparse pattern of W: rows = camera-side columns, cols = 3 * point + k
+        rows = np.repeat(cols[o], 3, axis=1)  # (m, q*3)
+        colsW = (3 * p.pt_idx[o])[:, None, None] + np.arange(3)[None, None, :]
+        colsW = np.broadcast_to(colsW, (len(o), q, 3)).reshape(len(o), q * 3)
+        self.W_rows = rows.ravel()
+        self.W_cols = colsW.ravel()
+        self.use_pairs = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES
+        if self.use_pairs:
+            self._pairs(p, n_img)
+        else:
+            # CSR pattern of W (duplicates summed): data = bincount(W_map, weights=W.ravel())
+            key = self.W_rows * (3 * n_pt) + self.W_cols
+            ukey, self.W_map = np.unique(key, return_inverse=True)
+            self.W_nnz = len(ukey)
+            r_, c_ = ukey // (3 * n_pt), ukey % (3 * n_pt)
+            self.W_indptr = np.r_[0, np.cumsum(np.bincount(r_, minlength=self.nc))]
+            self.W_indices = c_
+        self.band = None if self.use_pairs else self._band_ordering(p)
+        # observations sorted by image, no shared block: U and g_c are one GEMM per image
+        self.cam_bounds = None
+        if ps == 0 and n and np.all(p.cam_idx[1:] >= p.cam_idx[:-1]):
+            self.cam_bounds = np.searchsorted(p.cam_idx, np.arange(n_img + 1))
+        # U scatter indices
+        self.U_flat = (cols[:, :, None] * self.nc + cols[:, None, :]).ravel()
+        self.V_flat = ((p.pt_idx[:, None, None] * 9) + np.arange(9).reshape(1, 3, 3)).ravel()
+        self.gp_flat = ((p.pt_idx[:, None] * 3) + np.arange(3)[None, :]).ravel()
+
+    def _pairs(self, p, n_img):
+        # observation pairs sharing a (free) point, grouped by their camera pair: the off-diagonal
+        # Schur blocks are one batched matmul over these pairs and a segmented sum
+        o = self.o
+        ci_o = p.cam_idx[o]
+        order = np.argsort(p.pt_idx[o], kind="stable")
+        pts_sorted = p.pt_idx[o][order]
+        kmax = int(np.bincount(pts_sorted).max(initial=1)) if len(o) else 1
+        A_list, B_list = [np.arange(len(o))], [np.arange(len(o))]
+        for off in range(1, kmax):
+            same = np.flatnonzero(pts_sorted[off:] == pts_sorted[:-off])
+            if same.size == 0:
+                break
+            a, b = order[same], order[same + off]
+            A_list += [a, b]
+            B_list += [b, a]
+        pa, pb = np.concatenate(A_list), np.concatenate(B_list)
+        # the reduced matrix is symmetric: keep the pairs of the upper block triangle (ca < cb) and
+        # those within one image (ca == cb, both orders); the lower blocks are their transposes
+        keep = ci_o[pa] <= ci_o[pb]
+        pa, pb = pa[keep], pb[keep]
+        key = ci_o[pa] * n_img + ci_o[pb]
+        srt = np.argsort(key, kind="stable")
+        self.pair_a, self.pair_b = pa[srt], pb[srt]
+        key = key[srt]
+        self.pair_starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        ukey = key[self.pair_starts]
+        self.pair_ca, self.pair_cb = ukey // n_img, ukey % n_img
+        self.pair_cols_a = (3 * self.pair_a[:, None] + np.arange(3)).ravel()  # rows into a (3m, pc) layout
+        self.pair_cols_b = (3 * self.pair_b[:, None] + np.arange(3)).ravel()
+
+    PAIRS_MAX_IMAGES = 256  # up to this many images (and no shared block): one GEMM per image pair
+    BAND_MIN = 800  # free camera-side columns from which a banded factorisation is considered
+    BAND_MAX_WORK = 0.5  # ... and used if it costs less than this fraction of the dense one
+
+    def _band_ordering(self, p):
+        """A reverse Cuthill-McKee ordering of the free camera-side columns for a banded Cholesky
+        of the reduced system (the envelope method: "sparse when large").  The pattern of the
+        reduced matrix is that of ``W W'`` (columns sharing a point) plus ``U`` (columns sharing an
+        observation).  Returns ``(perm, bandwidth, flat)`` -- ``flat`` the indices of the band in the
+        row-major free matrix -- when the band costs less than ``BAND_MAX_WORK`` of a dense
+        factorisation, else ``None``."""
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        f = self.free_c
+        nf = len(f)
+        if nf < self.BAND_MIN:
+            return None
+        sp = self.sp
+        Wp = sp.csr_matrix((np.ones(self.W_nnz), self.W_indices, self.W_indptr), shape=(self.nc, 3 * self.n_pt))
+        n = len(self.cols)
+        O = sp.csr_matrix((np.ones(self.cols.size), (np.repeat(np.arange(n), self.q), self.cols.ravel())),
+                          shape=(n, self.nc))
+        Sp = (Wp @ Wp.T + O.T @ O).tocsr()[f][:, f]
+        Sp.data[:] = 1.0
+        perm = np.asarray(reverse_cuthill_mckee(Sp.tocsr(), symmetric_mode=True), dtype=np.int64)
+        rank = np.empty(nf, np.int64)
+        rank[perm] = np.arange(nf)
+        co = Sp.tocoo()
+        bw = int(np.abs(rank[co.row] - rank[co.col]).max(initial=0))
+        if 3.0 * ((bw + 1) / nf) ** 2 > self.BAND_MAX_WORK:
+            return None
+        flat = [perm[i:] * nf + perm[:nf - i] for i in range(bw + 1)]
+        return perm, bw, flat
+
+    def sparse_W(self, W):
+        """``W`` (m, q, 3) per observation as the CSR matrix (nc, 3 n_points)."""
+        data = np.bincount(self.W_map, weights=W.ravel(), minlength=self.W_nnz)
+        return self.sp.csr_matrix((data, self.W_indices, self.W_indptr), shape=(self.nc, 3 * self.n_pt))
+
+
+def assemble(p: Problem, st: Structure, cameras, points, shared=None):
+    shared = p.shared if shared is None else shared
+    uv, Jc, JX = p.evaluate(cameras, points, shared)
+    s = 1.0 / p.sigma
+    r = (p.obs - uv) * s[:, None]
+    Jc = Jc * s[:, None, None]
+    JX = JX * s[:, None, None]
+    if st.any_fixed:
+        Jc = Jc * (~st.fixed[st.cols])[:, None, :]  # fixed parameters do not move
+    JcT = np.swapaxes(Jc, 1, 2)
+    if st.cam_bounds is not None:  # U block-diagonal over the images: one GEMM each
+        pc = st.pc
+        J2 = Jc.reshape(-1, pc)
+        r2 = r.reshape(-1)
+        U = np.zeros((st.nc, st.nc))
+        gc = np.zeros(st.nc)
+        cb = 2 * st.cam_bounds
+        for c in range(st.n_img):
+            Jb = J2[cb[c]:cb[c + 1]]
+            U[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] = Jb.T @ Jb
+            gc[c * pc:(c + 1) * pc] = Jb.T @ r2[cb[c]:cb[c + 1]]
+    else:
+        U = np.bincount(st.U_flat, weights=(JcT @ Jc).ravel(), minlength=st.nc * st.nc)
+        U = U.reshape(st.nc, st.nc)
+        gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc)
+    if st.all_free_pt:
+        JXm, rm, Vf, gf = JX, r, st.V_flat, st.gp_flat
+    else:
+        m = st.obs_free_pt
+        JXm, rm = JX[m], r[m]
+        Vf, gf = st.V_flat.reshape(-1, 9)[m].ravel(), st.gp_flat.reshape(-1, 3)[m].ravel()
+    JXmT = np.swapaxes(JXm, 1, 2)
+    V = np.bincount(Vf, weights=(JXmT @ JXm).ravel(), minlength=9 * st.n_pt).reshape(st.n_pt, 3, 3)
+    gp = np.bincount(gf, weights=(JXmT @ rm[:, :, None]).ravel(), minlength=3 * st.n_pt).reshape(st.n_pt, 3)
+    if len(p.prior_points):
+        w = 1.0 / p.prior_sigma**2
+        idx = p.prior_points
+        d = np.arange(3)
+        np.add.at(V, (idx[:, None], d[None, :], d[None, :]), w)
+        np.add.at(gp, idx, w * (p.prior_X - points[idx]))
+    if len(p.prior_images):
+        w = (1.0 / p.prior_param_sigma**2) * ~p.fixed_params[p.prior_images]
+        cols = (p.prior_images[:, None] * st.pc + np.arange(st.pc)[None, :])
+        np.add.at(U, (cols, cols), w)
+        np.add.at(gc, cols, w * (p.prior_params - cameras[p.prior_images]))
+    if p.shared.size:
+        w = ((1.0 / p.prior_shared_sigma**2) * ~p.fixed_shared).ravel()
+        d = np.arange(st.n0, st.nc)
+        U[d, d] += w
+        gc[d] += w * (p.prior_shared - shared).ravel()
+    W = JcT @ JX if st.all_free_pt else JcT[st.o] @ JX[st.o]  # (m, q, 3)
+    return r, U, gc, V, gp, W
+
+
+def inv3(A):
+    """Batched inverse of 3x3 blocks (closed form)."""
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 0], A[:, 1, 1], A[:, 1, 2]
+    g, h, i = A[:, 2, 0], A[:, 2, 1], A[:, 2, 2]
+    co = np.empty_like(A)
+    co[:, 0, 0], co[:, 0, 1], co[:, 0, 2] = e * i - f * h, c * h - b * i, b * f - c * e
+    co[:, 1, 0], co[:, 1, 1], co[:, 1, 2] = f * g - d * i, a * i - c * g, c * d - a * f
+    co[:, 2, 0], co[:, 2, 1], co[:, 2, 2] = d * h - e * g, b * g - a * h, a * e - b * d
+    det = a * co[:, 0, 0] + b * co[:, 1, 0] + c * co[:, 2, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):  # singular blocks are reported by the caller
+        return co / det[:, None, None], det
+
+
+def point_inverses(st, V):
+    """``V^-1`` block by block for the free points (zero for fixed ones); ``None`` if one is singular."""
+    free = st.free_pt
+    Vinv = np.zeros_like(V)
+    Vi, det = inv3(V[free])
+    if np.any(~(det > 0)):
+        return None
+    Vinv[free] = Vi
+    return Vinv
+
+
+def reduce(p, st, U, V, W):
+    """The reduced camera system ``S = U - W V^-1 W'`` (all camera-side columns), with ``V^-1`` and
+    the sparse ``Y = W V^-1`` and ``W``; ``None`` if a point block is singular."""
+    Vinv = point_inverses(st, V)
+    if Vinv is None:
+        return None
+    Y = np.einsum("mij,mjk->mik", W, Vinv[p.pt_idx[st.o]])  # (m, q, 3)
+    shape = (st.nc, 3 * st.n_pt)
+    Ys = st.sp.csr_matrix((Y.ravel(), (st.W_rows, st.W_cols)), shape=shape)
+    Ws = st.sp.csr_matrix((W.ravel(), (st.W_rows, st.W_cols)), shape=shape)
+    return U - (Ys @ Ws.T).toarray(), Vinv, Ys, Ws
+
+
+def reduce_fast(st, U, V, W, gc, gp):
+    """``S = U - W V^-1 W'`` and ``b = gc - W V^-1 gp``; returns ``(S, b, Vinv, Y)`` or ``None`` if a
+    point block is singular.  Few images, no shared block: one GEMM per image pair over the pre-sorted
+    observation pairs; otherwise one sparse product over the pattern fixed in :class:`Structure`."""
+    Vinv = point_inverses(st, V)
+    if Vinv is None:
+        return None
+    Y = W @ Vinv[st.o_pt]  # (m, q, 3)
+    if st.use_pairs:
+        # one GEMM per camera pair: block(ca, cb) = [Y_a ...] [W_b ...]' over its observation pairs
+        # rows 3o + k hold column k of Y_o (resp. W_o): gathering the pairs is a contiguous row gather
+        Yr = np.ascontiguousarray(np.swapaxes(Y, 1, 2)).reshape(-1, st.pc)  # (3m, pc)
+        Wr = np.ascontiguousarray(np.swapaxes(W, 1, 2)).reshape(-1, st.pc)
+        Ya = np.take(Yr, st.pair_cols_a, axis=0)  # (3 * pairs, pc), pairs sorted by camera pair
+        Wb = np.take(Wr, st.pair_cols_b, axis=0)
+        S = U.copy()
+        bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
+        pc = st.pc
+        for k in range(len(st.pair_ca)):
+            s0, s1 = bounds[k], bounds[k + 1]
+            ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
+            B = Ya[s0:s1].T @ Wb[s0:s1]
+            S[ca:ca + pc, cb:cb + pc] -= B
+            if ca != cb:
+                S[cb:cb + pc, ca:ca + pc] -= B.T
+    else:
+        S = U - (st.sparse_W(Y) @ st.sparse_W(W).T).toarray()
+    yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, q)
+    b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc)
+    return S, b, Vinv, Y
+
+
+def inner_constraint_basis(points, free=None):
+    """The 7 inner-constraint directions (3 translations, 3 rotations, scale) of the object points
+    ``(n, 3)`` as ``(n, 3, 7)``, about their centroid and in units of their spread (zero rows for
+    points outside ``free``).  ``G' dX = 0`` removes the similarity datum defect (minimum norm of the
+    point corrections)."""
+    X = np.asarray(points, float)
+    free = np.ones(len(X), bool) if free is None else np.asarray(free, bool)
+    c = X[free].mean(axis=0)
+    s = max(float(np.sqrt(np.mean(np.sum((X[free] - c) ** 2, axis=1)))), 1e-12)
+    x, y, z = ((X - c) / s).T
+    G = np.zeros((len(X), 3, 7))
+    G[:, 0, 0] = G[:, 1, 1] = G[:, 2, 2] = 1.0
+    G[:, 1, 3], G[:, 2, 3] = -z, y  # rotation about X
+    G[:, 0, 4], G[:, 2, 4] = z, -x  # about Y
+    G[:, 0, 5], G[:, 1, 5] = -y, x  # about Z
+    G[:, 0, 6], G[:, 1, 6], G[:, 2, 6] = x, y, z  # scale
+    G[~free] = 0.0
+    return G
+
+
+def bordered(st, Y, Vinv, G):
+    """The blocks that border the reduced system for inner constraints on the points,
+    ``[[S, -E], [-E', -H]]`` with ``E = W V^-1 G`` (from ``Y = W V^-1`` per observation) and
+    ``H = G' V^-1 G`` (chapter 06; the Schur complement of the constrained normal equations)."""
+    E = np.zeros((st.nc, 7))
+    np.add.at(E, st.o_cols, Y @ G[st.o_pt])
+    H = np.einsum("nki,nkl,nlj->ij", G, Vinv, G)
+    return E, H
