@@ -22,6 +22,7 @@ __all__ = [
     "DatumDefectError",
     "ConvergenceError",
     "GimbalLockWarning",
+    "AdjustmentWarning",
 ]
 
 
@@ -63,3 +64,9 @@ class ConvergenceError(PhotokitError):
 
 class GimbalLockWarning(UserWarning):
     """Angle extraction at (or numerically at) the singularity of an Euler-angle sequence."""
+
+
+class AdjustmentWarning(UserWarning):
+    """An adjustment returned a result that is still meaningful but not what was asked: a robust
+    reweighting or a data snooping stopped at its cap, a camera or point that barely determines
+    itself."""

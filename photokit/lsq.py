@@ -1,4 +1,4 @@
-r"""Least-squares adjustment with real statistics (chapter 03) -- the one engine of photokit.
+r"""Least-squares adjustment with real statistics (chapter 03), on photokit's adjustment engine.
 
 The Gauss-Markov model (CE597):
 
@@ -16,9 +16,11 @@ is reported with the combination of unknowns that is not determined.
 Residuals follow the slides: ``residuals = y - A x`` (observed minus computed).
 
 Nonlinear models ``y = f(x) + e`` are linearised at the current estimate (Taylor, CE597) and
-iterated by Gauss-Newton, Gauss-Newton with an Armijo line search, or Levenberg-Marquardt; the
-stopping rules and the reason for stopping are reported, and divergence raises
-:class:`~photokit.errors.ConvergenceError`.
+iterated by Gauss-Newton, Gauss-Newton with an Armijo line search, or Levenberg-Marquardt -- the
+loop is :func:`photokit.engine.minimise`, the one minimiser of the library; the reason for stopping
+is reported, a result is called converged only when it is stationary, and divergence raises
+:class:`~photokit.errors.ConvergenceError`.  Robust estimation and iterative data snooping use the
+engine's :func:`~photokit.engine.irls` and :func:`~photokit.engine.iterative_rejection`.
 
 Statistics: the global (chi-square) test of the variance factor, redundancy numbers, Baarda's data
 snooping with the minimal detectable bias (internal reliability) and its effect on the unknowns
@@ -34,6 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as _v
+from .engine.dense import numeric_jacobian
+from .engine.dense import qr_solve as _qr_solve
+from .engine.dense import whitener as _whitener
+from .engine.robust import robust_weights
 from .errors import ConvergenceError, DegenerateConfigurationError, ShapeError, TooFewPointsError
 
 __all__ = [
@@ -77,7 +83,8 @@ class Adjustment:
     A, y, P : the (final, linearised) design matrix, observations (``A x + residuals``) and weights
         (``(n,)`` for uncorrelated observations, ``(n, n)`` otherwise)
     condition : condition number of the (whitened, equilibrated) design matrix
-    iterations, converged, message, history : for nonlinear adjustments
+    iterations, converged, message, history, summary : for nonlinear adjustments (``converged`` means
+        stationary; ``history`` costs are ``0.5 v'Pv``, the engine's one cost definition)
     names : optional names of the unknowns for the printout
     """
 
@@ -100,6 +107,12 @@ class Adjustment:
     history: tuple = ()
     names: tuple = ()
     method: str = "linear"
+    summary: object = None  # the engine's Summary (nonlinear adjustments)
+
+    @property
+    def termination(self):
+        """Why the iterations ended (:class:`photokit.engine.Termination`; ``None`` for a linear model)."""
+        return None if self.summary is None else self.summary.termination
 
     @property
     def n(self) -> int:
@@ -171,18 +184,6 @@ def _weights(P, n: int) -> np.ndarray:
     return P
 
 
-def _whitener(P: np.ndarray):
-    """Return a function w(M) = W M with W^T W = P."""
-    if P.ndim == 1:
-        s = np.sqrt(P)
-        return lambda M: s[:, None] * M if M.ndim == 2 else s * M
-    try:
-        L = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        raise ShapeError("P is not positive definite: it must be the inverse of a covariance matrix.") from None
-    return lambda M: L.T @ M
-
-
 def _check_design(A, y):
     A = _v.finite(_v.as_float_array(A, "A"), "A")
     y = _v.finite(_v.as_float_array(y, "y"), "y")
@@ -196,44 +197,6 @@ def _check_design(A, y):
     if n < u:
         raise TooFewPointsError(f"{n} observations cannot determine {u} unknowns; at least {u} are needed.")
     return A, y
-
-
-def _qr_solve(Aw: np.ndarray, yw: np.ndarray, names=(), rcond: float | None = None):
-    """Least squares on the whitened system by equilibrated QR.
-
-    Returns ``(x, Qxx, Q, condition)``; raises DegenerateConfigurationError if rank-deficient.
-    """
-    from scipy.linalg import solve_triangular
-
-    n, u = Aw.shape
-    s = np.linalg.norm(Aw, axis=0)
-    if np.any(s == 0):
-        j = int(np.flatnonzero(s == 0)[0])
-        nm = names[j] if names else f"x{j}"
-        raise DegenerateConfigurationError(
-            f"column {j} of A is zero: no observation depends on the unknown {nm}; remove it or add an "
-            "observation of it."
-        )
-    Q, R = np.linalg.qr(Aw / s)
-    sv = np.linalg.svd(R, compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
-    tol = rcond if rcond is not None else max(n, u) * np.finfo(float).eps
-    if not sv[-1] > tol * sv[0]:
-        _, _, Vt = np.linalg.svd(R)
-        v = Vt[-1] / s
-        v = v / np.abs(v).max()
-        big = np.argsort(-np.abs(v))[: min(4, u)]
-        combo = " + ".join(f"{v[j]:+.3g}*{names[j] if names else f'x{j}'}" for j in big if abs(v[j]) > 1e-3)
-        rank = int(np.sum(sv > tol * sv[0]))
-        raise DegenerateConfigurationError(
-            f"A is rank deficient (rank {rank} < {u} unknowns, condition {cond:.3g}): the combination "
-            f"{combo} is not determined by the observations. Fix it with a datum, a constraint, more or "
-            "better-distributed observations, or remove a redundant unknown."
-        )
-    x = solve_triangular(R, Q.T @ yw) / s
-    Rinv = solve_triangular(R, np.eye(u))
-    Qxx = (Rinv @ Rinv.T) / np.outer(s, s)
-    return x, Qxx, Q, cond
 
 
 def _statistics(A, P, Qxx, Q):
@@ -297,54 +260,51 @@ def adjust_linear(A, y, P=None, *, sigma0_prior: float = 1.0, names=()) -> Adjus
 
 
 # ----------------------------------------------------------------------------- nonlinear
-def numeric_jacobian(fun: Callable, x, *, step=None) -> np.ndarray:
-    """Central finite-difference Jacobian ``d fun / d x`` (n, u); step ``eps^(1/3) max(1, |x_j|)``."""
-    x = np.asarray(x, dtype=float)
-    h = np.cbrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x)) if step is None else np.broadcast_to(step, x.shape)
-    cols = []
-    for j in range(x.size):
-        e = np.zeros_like(x)
-        e[j] = h[j]
-        cols.append((np.asarray(fun(x + e), float) - np.asarray(fun(x - e), float)) / (2 * h[j]))
-    return np.column_stack(cols)
-
-
-def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = None, method: str = "lm",
-                     xtol: float = 1e-10, ftol: float = 1e-14, gtol: float = 1e-12, max_iter: int = 100,
-                     sigma0_prior: float = 1.0, names=(), damping: str = "marquardt", lambda0: float = 1e-3,
-                     on_failure: str = "raise") -> Adjustment:
+def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = None, options=None,
+                     sigma0_prior: float = 1.0, names=(), **solver_options) -> Adjustment:
     """Nonlinear least squares ``y = fun(x) + e`` by Gauss-Newton or Levenberg-Marquardt.
 
     Each iteration linearises ``fun`` at the current ``x`` (CE597: ``y - f(x0) = A dx + e`` with
-    ``A = df/dx``) and solves the weighted linear problem by QR.
+    ``A = df/dx``) and solves the weighted linear problem by QR -- the loop is photokit's one
+    minimiser, :func:`photokit.engine.minimise`, with its dense linear step.
 
     Parameters
     ----------
     fun : ``fun(x) -> (n,)`` predicted observations
     x0 : (u,) initial values
-    y : (n,) observations; P : weights as in :func:`adjust_linear`
+    y : (n,) observations
+    P : weights as in :func:`adjust_linear`
     jac : ``jac(x) -> (n, u)``; central finite differences if ``None``
-    method : ``"gn"`` (Gauss-Newton), ``"gn-armijo"`` (with a backtracking line search) or ``"lm"``
-    damping : ``"marquardt"`` (scale by diag of the normal matrix) or ``"levenberg"`` (identity)
-    xtol : stop when ``|dx|_inf <= xtol (xtol + |x|_inf)`` (parameter change)
-    ftol : stop when the relative decrease of ``v'Pv`` is ``<= ftol`` (cost change)
-    gtol : stop when ``|A'P v|_inf <= gtol`` (gradient), checked before a step
-    max_iter : iteration cap; reaching it is a failure (not converged)
-    on_failure : ``"raise"`` (ConvergenceError) or ``"return"`` the unconverged result, flagged
+    options : :class:`photokit.engine.SolverOptions`; or give its fields as keywords: ``method``
+        (``"lm"``, ``"gn"``, ``"gn-armijo"``), ``damping``, ``ftol``, ``xtol``, ``gtol``, ``max_iter``,
+        ``lambda0``, ``on_failure`` (here ``"raise"`` unless given), ``verbose``
+    sigma0_prior : a priori sigma0 of the weights (statistical tests)
+    names : optional names of the unknowns (printout, error messages)
 
     Returns
     -------
-    Adjustment, with the statistics of the linearisation at the solution and the iteration history
+    Adjustment
+        with the statistics of the linearisation at the solution, the iteration history and the
+        engine's :class:`~photokit.engine.Summary` (``converged`` means stationary: see
+        :class:`~photokit.engine.SolverOptions`)
+
+    Raises
+    ------
+    ShapeError : wrong shapes, bad weights, an unknown option (with the closest valid one)
+    TooFewPointsError : fewer observations than unknowns
+    DegenerateConfigurationError : the unknowns are not determined (at the first Gauss-Newton step or at
+        a converged solution; the message names the undetermined combination)
+    ConvergenceError : divergence, or no convergence with ``on_failure="raise"``
 
     >>> t = np.array([0.0, 1, 2, 3, 4])
     >>> res = adjust_nonlinear(lambda x: x[0] * np.exp(x[1] * t), [1.0, 0.1], 2.0 * np.exp(0.3 * t))
     >>> np.round(res.x, 8), res.converged
     (array([2. , 0.3]), True)
     """
-    if method not in ("gn", "gn-armijo", "lm"):
-        raise ShapeError(f"method must be 'gn', 'gn-armijo' or 'lm', got {method!r}.")
-    if on_failure not in ("raise", "return"):
-        raise ShapeError("on_failure must be 'raise' or 'return'.")
+    from .engine import DenseProblem, SolverOptions, minimise
+
+    solver_options.setdefault("on_failure", "raise")
+    opts = SolverOptions.from_kwargs(options, **solver_options) if solver_options or options is None else options
     x = _v.finite(_v.as_float_array(x0, "x0"), "x0").astype(float).ravel().copy()
     y = _v.finite(_v.as_float_array(y, "y"), "y")
     if y.ndim != 1:
@@ -353,135 +313,25 @@ def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = Non
     if n < u:
         raise TooFewPointsError(f"{n} observations cannot determine {u} unknowns; at least {u} are needed.")
     P = _weights(P, n)
-    w = _whitener(P)
-
-    def residual(xx):
-        f = np.asarray(fun(xx), dtype=float)
-        if f.shape != (n,):
-            raise ShapeError(f"fun(x) must return shape ({n},) like y, got {f.shape}.")
-        return y - f
-
-    def jacobian(xx):
-        J = np.asarray(jac(xx), dtype=float) if jac is not None else numeric_jacobian(fun, xx)
-        if J.shape != (n, u):
-            raise ShapeError(f"jac(x) must return shape ({n}, {u}), got {J.shape}.")
-        if not np.all(np.isfinite(J)):
-            raise ConvergenceError("the Jacobian holds NaN/inf at the current estimate; check the model.")
-        return J
-
-    def cost_of(v):
-        vw = w(v)
-        with np.errstate(over="ignore", invalid="ignore"):
-            return float(vw @ vw)
-
-    v = residual(x)
-    cost = cost_of(v)
-    if not np.isfinite(cost):
-        raise ConvergenceError("the residuals at the initial values are not finite; check x0 and the model.")
-    history = [{"iteration": 0, "cost": cost, "step": np.nan, "lambda": np.nan, "t": np.nan}]
-    lam, nu = None, 2.0
-    increases = 0
-    converged, message = False, f"iteration cap of {max_iter} reached"
-    it = 0
-    for it in range(1, max_iter + 1):
-        J = jacobian(x)
-        Jw, vw = w(J), w(v)
-        grad = Jw.T @ vw
-        if np.abs(grad).max() <= gtol * max(1.0, cost):
-            converged, message = True, f"gradient |A'Pv| below gtol = {gtol:g}"
-            it -= 1
-            break
-        if method == "lm":
-            N_diag = np.sum(Jw * Jw, axis=0)
-            D = N_diag if damping == "marquardt" else np.ones(u)
-            if np.any(D == 0):
-                D = np.where(D == 0, 1.0, D)
-            if lam is None:
-                lam = lambda0 * (N_diag.max() if damping == "levenberg" else 1.0)
-            stalled = False
-            while True:
-                aug_A = np.vstack([Jw, np.sqrt(lam * D)[None, :] * np.eye(u)])
-                aug_y = np.concatenate([vw, np.zeros(u)])
-                dx = np.linalg.lstsq(aug_A, aug_y, rcond=None)[0]
-                v_new = residual(x + dx)
-                cost_new = cost_of(v_new)
-                predicted = cost - float(np.sum((vw - Jw @ dx) ** 2))
-                rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
-                if np.isfinite(cost_new) and rho > 0:
-                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                    nu = 2.0
-                    break
-                # at the minimum no step decreases v'Pv beyond rounding: that is convergence, not failure
-                if predicted <= 1e-14 * max(cost, np.finfo(float).tiny) or (
-                        np.abs(dx).max() <= xtol * (xtol + np.abs(x).max())):
-                    stalled = True
-                    break
-                lam *= nu
-                nu *= 2.0
-                if lam > 1e16:
-                    raise ConvergenceError(
-                        f"Levenberg-Marquardt found no descent direction (damping grew past 1e16 at iteration "
-                        f"{it}, v'Pv = {cost:.6g}); the model or its Jacobian is inconsistent."
-                    )
-            t = 1.0
-            if stalled:
-                converged, message = True, "no step decreases v'Pv beyond rounding (converged)"
-                it -= 1
-                break
-        else:
-            try:
-                dx, *_ = _qr_solve(Jw, vw, names)
-            except DegenerateConfigurationError as e:
-                raise DegenerateConfigurationError(f"at iteration {it}: {e}") from None
-            t = 1.0
-            if method == "gn-armijo":
-                slope = -2.0 * float(grad @ dx)  # d cost / dt at t = 0 (negative for a descent step)
-                while True:
-                    v_new = residual(x + t * dx)
-                    cost_new = cost_of(v_new)
-                    if np.isfinite(cost_new) and cost_new <= cost + 1e-4 * t * slope:
-                        break
-                    t *= 0.5
-                    if t < 1e-10:
-                        raise ConvergenceError(f"the Armijo line search failed at iteration {it}: no step "
-                                               "along the Gauss-Newton direction decreases v'Pv.")
-                dx = t * dx
-            else:
-                v_new = residual(x + dx)
-                cost_new = cost_of(v_new)
-        if not np.isfinite(cost_new):
-            raise ConvergenceError(f"the adjustment diverged at iteration {it}: the residuals became NaN/inf. "
-                                   "Better initial values, or method='lm'.")
-        increases = increases + 1 if cost_new > cost else 0
-        if increases >= 5:
-            raise ConvergenceError(
-                f"Gauss-Newton diverged: v'Pv increased in 5 consecutive iterations (now {cost_new:.6g}, "
-                f"iteration {it}). Better initial values, or method='lm' / 'gn-armijo'."
-            )
-        x = x + dx
-        dcost = cost - cost_new
-        v, cost = v_new, cost_new
-        history.append({"iteration": it, "cost": cost, "step": float(np.abs(dx).max()),
-                        "lambda": float(lam) if method == "lm" else np.nan, "t": t})
-        if np.abs(dx).max() <= xtol * (xtol + np.abs(x).max()):
-            converged, message = True, f"parameter change below xtol = {xtol:g}"
-            break
-        if 0 <= dcost <= ftol * max(cost, np.finfo(float).tiny):
-            converged, message = True, f"relative change of v'Pv below ftol = {ftol:g}"
-            break
-    J = jacobian(x)
+    problem = DenseProblem(fun, y, P, jac, names)
+    raise_after = opts.on_failure == "raise"
+    x, lin, summary = minimise(problem, x, opts.from_kwargs(opts, on_failure="return"))
+    J = problem.jacobian(x)
+    v = problem.residual(x)
     try:
-        _, Qxx, Q, cond = _qr_solve(w(J), w(v), names)
+        _, Qxx, Q, cond = _qr_solve(problem.w(J), problem.w(v), names)
     except DegenerateConfigurationError as e:
-        raise DegenerateConfigurationError(f"at the solution: {e}") from None
-    # express the linearised model at the solution: y_lin = A x + v
-    res = _assemble(x, J, J @ x + v, P, Qxx, Q, cond, sigma0_prior, names, iterations=it, converged=converged,
-                    message=message, history=tuple(history), method={"gn": "Gauss-Newton",
-                    "gn-armijo": "Gauss-Newton-Armijo", "lm": "Levenberg-Marquardt"}[method])
-    if not converged and on_failure == "raise":
+        if summary.converged:
+            raise DegenerateConfigurationError(f"at the solution: {e}") from None
+        # not a solution, and the unknowns are not determined where the iterations stopped
+        raise ConvergenceError(f"{summary.method} did not converge: {summary.message}; where it stopped, {e}") from None
+    res = _assemble(x, J, J @ x + v, P, Qxx, Q, cond, sigma0_prior, names, iterations=summary.iterations,
+                    converged=summary.converged, message=summary.message, history=summary.history,
+                    method=summary.method, summary=summary)
+    if not summary.converged and raise_after:
         raise ConvergenceError(
-            f"{res.method} did not converge: {message} (v'Pv = {cost:.6g}, last step {history[-1]['step']:.3g}). "
-            "Raise max_iter, check the initial values, or pass on_failure='return' to inspect the result."
+            f"{res.method} did not converge: {summary.message} (v'Pv = {2 * summary.final_cost:.6g}). "
+            "Pass on_failure='return' to inspect the result."
         )
     return res
 
@@ -594,49 +444,45 @@ def snoop(A, y, P=None, *, alpha: float = 0.001, max_reject: int | None = None, 
           names=()) -> tuple[Adjustment, list[int]]:
     """Iterative data snooping: adjust, reject the observation with the largest ``|w| > k``, repeat.
 
-    Returns the final adjustment (without the rejected rows) and the rejected row indices (in the
-    original numbering, in the order they were rejected).
+    Parameters
+    ----------
+    A, y, P : the linear model as in :func:`adjust_linear` (``P`` as (n,) weights)
+    alpha : significance level of each w-test
+    max_reject : cap on the rejections (default: as many as leave redundancy 1); stopping at the cap
+        with suspects left warns (:class:`~photokit.errors.AdjustmentWarning`)
+    sigma0_prior, names : as in :func:`adjust_linear`
+
+    Returns
+    -------
+    (Adjustment, list)
+        the final adjustment (without the rejected rows) and the rejected row indices (in the
+        original numbering, in the order they were rejected)
+
+    Raises
+    ------
+    ShapeError : correlated weights (observations are removed one by one), bad shapes
     """
+    from .engine import iterative_rejection
+
     A, y = _check_design(A, y)
     P = _weights(P, len(y))
     if P.ndim != 1:
         raise ShapeError("iterative snooping removes observations one by one: P must be (n,) weights.")
-    keep = np.arange(len(y))
-    rejected = []
-    limit = max_reject if max_reject is not None else len(y) - A.shape[1] - 1
-    while True:
-        res = adjust_linear(A[keep], y[keep], P[keep], sigma0_prior=sigma0_prior, names=names)
-        if res.redundancy < 2 or len(rejected) >= limit:
-            return res, rejected
-        s = data_snooping(res, alpha=alpha)
-        if len(s.suspects) == 0:
-            return res, rejected
-        i = int(s.suspects[0])
-        rejected.append(int(keep[i]))
-        keep = np.delete(keep, i)
+    limit = max_reject if max_reject is not None else max(len(y) - A.shape[1] - 1, 0)
+
+    def adjust(keep, _prev):
+        return adjust_linear(A[keep], y[keep], P[keep], sigma0_prior=sigma0_prior, names=names)
+
+    def suspects(res, keep):
+        if res.redundancy < 2:
+            return []
+        return [int(np.flatnonzero(keep)[i]) for i in data_snooping(res, alpha=alpha).suspects]
+
+    out = iterative_rejection(adjust, suspects, len(y), max_reject=limit)
+    return out.result, out.rejected
 
 
 # ----------------------------------------------------------------------------- robust
-def robust_weights(u, loss: str = "huber", k: float | None = None) -> np.ndarray:
-    """IRLS weight factors for standardised residuals ``u``.
-
-    * Huber (``k = 1.345`` by default, 95 % efficiency at the normal): ``w = min(1, k/|u|)``
-    * Cauchy (``k = 2.385``): ``w = 1 / (1 + (u/k)^2)``
-
-    >>> robust_weights(np.array([0.5, 3.0]), "huber", k=1.5)
-    array([1. , 0.5])
-    """
-    u = np.abs(np.asarray(u, dtype=float))
-    if loss == "huber":
-        k = 1.345 if k is None else k
-        with np.errstate(divide="ignore"):
-            return np.where(u <= k, 1.0, k / u)
-    if loss == "cauchy":
-        k = 2.385 if k is None else k
-        return 1.0 / (1.0 + (u / k) ** 2)
-    raise ShapeError(f"loss must be 'huber' or 'cauchy', got {loss!r}.")
-
-
 @dataclass(frozen=True, eq=False)
 class RobustResult:
     """IRLS result: the final weighted adjustment, weight factors and the down-weighted observations."""
@@ -663,43 +509,51 @@ class RobustResult:
 
 def adjust_robust(A, y, P=None, *, loss: str = "huber", k: float | None = None, scale: str = "prior",
                   sigma0_prior: float = 1.0, max_iter: int = 50, tol: float = 1e-8, names=()) -> RobustResult:
-    """Robust linear adjustment by iteratively reweighted least squares.
+    """Robust linear adjustment by iteratively reweighted least squares (:func:`photokit.engine.irls`).
 
     The residuals are standardised by ``sigma_i = scale / sqrt(p_i)`` with ``scale`` the a priori
     sigma0 (``scale="prior"``) or the median absolute deviation of the weighted residuals, times
     1.4826 (``scale="mad"``); observations with ``|v_i / sigma_i| > k`` get the weight factor
-    ``robust_weights`` gives, the others keep theirs.  The threshold ``k`` and the down-weighted
-    observations are reported.
+    :func:`robust_weights` gives, the others keep theirs.
+
+    Parameters
+    ----------
+    A, y, P : the linear model as in :func:`adjust_linear` (``P`` as (n,) weights)
+    loss : ``"huber"`` or ``"cauchy"``; k : threshold (default 1.345 / 2.385)
+    scale : ``"prior"`` or ``"mad"``
+    max_iter : cap on the reweightings (reaching it warns); tol : weight-factor change that ends them
+
+    Returns
+    -------
+    RobustResult
+        with the threshold, the down-weighted observations and ``converged``
+
+    Raises
+    ------
+    ShapeError : correlated weights, unknown loss or scale, non-positive ``k``
     """
+    from .engine import irls
+
     A, y = _check_design(A, y)
     P0 = _weights(P, len(y))
     if P0.ndim != 1:
         raise ShapeError("IRLS reweights observations individually: P must be (n,) weights.")
     if scale not in ("prior", "mad"):
-        raise ShapeError("scale must be 'prior' or 'mad'.")
-    kk = {"huber": 1.345, "cauchy": 2.385}.get(loss) if k is None else k
-    if kk is None:
-        raise ShapeError(f"loss must be 'huber' or 'cauchy', got {loss!r}.")
-    wf = np.ones(len(y))
-    res = adjust_linear(A, y, P0, sigma0_prior=sigma0_prior, names=names)
-    converged = False
-    s = sigma0_prior
-    iterations = 0
-    for it in range(1, max_iter + 1):
-        iterations = it
+        raise ShapeError(f"scale must be 'prior' or 'mad', got {scale!r}.")
+    used = {"scale": sigma0_prior}
+
+    def adjust(wf, _prev):
+        return adjust_linear(A, y, P0 * wf, sigma0_prior=sigma0_prior, names=names)
+
+    def standardised(res):
         vw = np.sqrt(P0) * res.residuals
         s = sigma0_prior if scale == "prior" else 1.4826 * float(np.median(np.abs(vw - np.median(vw))))
-        if s <= 0:
-            s = sigma0_prior
-        new = robust_weights(vw / s, loss, kk)
-        res = adjust_linear(A, y, P0 * new, sigma0_prior=sigma0_prior, names=names)
-        if np.abs(new - wf).max() < tol:
-            wf = new
-            converged = True
-            break
-        wf = new
-    down = np.flatnonzero(wf < 1.0 - 1e-12)
-    return RobustResult(res, wf, down, loss, float(kk), float(s), iterations, converged)
+        used["scale"] = s if s > 0 else sigma0_prior
+        return vw / used["scale"]
+
+    out = irls(adjust, standardised, len(y), loss=loss, k=k, max_iter=max_iter, tol=tol, floor=0.0)
+    return RobustResult(out.result, out.weights, out.downweighted, loss, out.k, float(used["scale"]),
+                        out.iterations, out.converged)
 
 
 # ----------------------------------------------------------------------------- precision

@@ -208,7 +208,7 @@ def test_radius_of_a_circle_ce597():
         res = lsq.adjust_nonlinear(lambda x: np.full(3, np.pi * x[0] ** 2), [4.0], areas,
                                    jac=lambda x: np.full((3, 1), 2 * np.pi * x[0]), method=method)
         assert res.x[0] == pytest.approx(R, rel=1e-12) and res.converged
-        assert res.redundancy == 2 and len(res.history) == res.iterations + 1
+        assert res.redundancy == 2 and sum(h["accepted"] for h in res.history) == res.iterations + 1
 
 
 def test_gauss_newton_and_lm_agree_and_fd_jacobian(rng):

@@ -15,8 +15,22 @@ from .normal import bordered, reduce_fast
 __all__ = ["schur_step"]
 
 
-def schur_step(p, st, U, gc, V, gp, W, lam, marquardt=True, G=None):
-    """Solve the damped normal equations by the Schur complement; return (dc, dp, Sf) or None."""
+def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
+    """Solve ``(N + lam diag(D)) [dc; dp] = [gc; gp]`` by the Schur complement over the points.
+
+    Parameters
+    ----------
+    p, st : the problem and its :class:`~photokit.bundle.normal.Structure`
+    U, gc, V, gp, W : the normal-equation blocks from :func:`~photokit.bundle.normal.assemble`
+    lam : damping (0: Gauss-Newton)
+    D : (nc + 3 n_points,) damping weights, camera-side columns first, then the points' coordinates
+        (the minimiser's Marquardt scaling); ``None`` means ``diag(N)``
+    G : (n_points, 3, 7) inner-constraint basis, or ``None``
+
+    Returns
+    -------
+    ((dc, dp, Sf), "") on success, or (None, reason) when the system is singular
+    """
     import warnings
 
     from scipy.linalg import LinAlgError, LinAlgWarning, cho_factor, cho_solve
@@ -26,14 +40,11 @@ def schur_step(p, st, U, gc, V, gp, W, lam, marquardt=True, G=None):
     Vd = V.copy()
     dUd = None
     if lam > 0:
-        dU = np.diag(U).copy()
-        dV = np.diagonal(V, axis1=1, axis2=2).copy()
-        if marquardt:
-            dUd = lam * np.maximum(dU, 1e-12 * max(dU.max(), 1.0))
-            Vd[:, [0, 1, 2], [0, 1, 2]] += lam * np.maximum(dV, 1e-12)
-        else:
-            dUd = np.full(len(dU), float(lam))
-            Vd[:, [0, 1, 2], [0, 1, 2]] += lam
+        if D is None:
+            D = np.r_[np.diag(U), np.diagonal(V, axis1=1, axis2=2).ravel()]
+        D = np.asarray(D, float)
+        dUd = lam * D[:st.nc]
+        Vd[:, [0, 1, 2], [0, 1, 2]] += lam * D[st.nc:].reshape(-1, 3)
     red = reduce_fast(st, U, Vd, W, gc, gp)
     if red is None:
         return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"

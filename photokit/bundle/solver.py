@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConvergenceError, DatumDefectError, ShapeError
+from ..engine import SingularSystem, SolverOptions, Summary, minimise
+from ..errors import DatumDefectError, ShapeError
 from .linear import schur_step
 from .normal import Structure, assemble, inner_constraint_basis, reduce_fast
 from .problem import Problem, cost
@@ -40,7 +41,9 @@ class BundleResult:
     """Result of :func:`solve`: the adjusted parameters and how the adjustment went.
 
     ``sigma0`` is the root of the reference variance ``sqrt(v'Pv / r)`` (CRO eq. 9, with the weights
-    of the observations); ``history`` holds one dict per iteration (cost, lambda, step, accepted).
+    of the observations); ``history`` holds one dict per iteration (cost, lambda, step, accepted);
+    ``converged`` means stationary (:class:`photokit.engine.SolverOptions`), and ``summary`` is the
+    engine's :class:`~photokit.engine.Summary`.
     ``shared`` holds the adjusted shared rows (interior orientations, rig relative orientations).
     """
 
@@ -60,6 +63,12 @@ class BundleResult:
     reduced: np.ndarray | None = None  # the undamped reduced normal matrix (free camera-side params) at the solution
     shared: np.ndarray | None = None
     datum: str = "given"
+    summary: Summary | None = None  # the engine's summary (termination reason, stationarity)
+
+    @property
+    def termination(self):
+        """Why the iterations ended (:class:`photokit.engine.Termination`)."""
+        return None if self.summary is None else self.summary.termination
 
     def __str__(self):
         return (f"bundle adjustment ({self.method}): {self.iterations} iterations, "
@@ -73,30 +82,144 @@ def _split(st, x):
     return x[:st.n0].reshape(-1, st.pc), x[st.n0:].reshape(-1, st.ps) if st.ps else np.zeros((0, 0))
 
 
-def solve(problem: Problem, *, method: str = "lm", max_iter: int = 100, ftol: float = 1e-10, xtol: float = 1e-12,
-          gtol: float = 1e-12, lambda0: float = 1e-4, damping: str = "marquardt", datum: str | None = None,
-          verbose: bool = False, on_failure: str = "return") -> BundleResult:
+class _Linearisation:
+    """The bundle's normal equations at one estimate, for :func:`photokit.engine.minimise`: the
+    linear step is the Schur-reduced camera system (:func:`~photokit.bundle.linear.schur_step`)."""
+
+    def __init__(self, bp: _BundleProblem, state):
+        self.bp = bp
+        p, st = bp.problem, bp.st
+        cams, pts, shr = state
+        _, self.U, self.gc, self.V, self.gp, self.W = assemble(p, st, cams, pts, shr)
+        self.cost = cost(p, cams, pts, shr)
+        self.G = inner_constraint_basis(pts, st.free_pt) if bp.inner else None
+        self._d = np.r_[np.diag(self.U), np.diagonal(self.V, axis1=1, axis2=2).ravel()]
+
+    def diagonal(self):
+        return self._d
+
+    def _free_g_d(self):
+        st = self.bp.st
+        g = np.r_[self.gc[st.free_c], self.gp[st.free_pt].ravel()]
+        d = np.r_[np.diag(self.U)[st.free_c], np.diagonal(self.V, axis1=1, axis2=2)[st.free_pt].ravel()]
+        return g, d
+
+    def scaled_gradient(self):
+        nr = np.sqrt(2.0 * self.cost)
+        if nr == 0:
+            return 0.0
+        g, d = self._free_g_d()
+        ok = d > 0
+        return float(np.max(np.abs(g[ok]) / np.sqrt(d[ok]), initial=0.0) / nr)
+
+    def solve(self, lam, D):
+        bp = self.bp
+        out, why = schur_step(bp.problem, bp.st, self.U, self.gc, self.V, self.gp, self.W, lam, D, self.G)
+        if out is None:
+            raise SingularSystem(why)
+        return out[0], out[1]
+
+    def predicted_decrease(self, step, lam, D):
+        dc, dp = step
+        st = self.bp.st
+        pred = 0.5 * float(dc @ self.gc + dp.ravel() @ self.gp.ravel())
+        if lam > 0:
+            Dv = self._d if D is None else D
+            pred += 0.5 * lam * float(np.sum(Dv[:st.nc] * dc**2) + np.sum(Dv[st.nc:] * dp.ravel() ** 2))
+        return pred
+
+    def slope(self, step):
+        dc, dp = step
+        st = self.bp.st
+        return -float(dc @ self.gc + dp[st.free_pt].ravel() @ self.gp[st.free_pt].ravel())
+
+    def stationarity(self):
+        """``g'N^+g / v'Pv`` from the reduced system with a vanishing damping (``1e-10 diag N``): exact
+        where the normal equations are regular, the minimum-norm value on a free network."""
+        rr = 2.0 * self.cost
+        if not rr > 0:
+            return 0.0
+        try:
+            dc, dp = self.solve(1e-10, np.maximum(self._d, 1e-300))
+        except SingularSystem:
+            return float("nan")
+        g_dot = float(dc @ self.gc + dp.ravel() @ self.gp.ravel())
+        return max(g_dot, 0.0) / rr
+
+
+class _BundleProblem:
+    """A :class:`~photokit.bundle.Problem` as a :class:`photokit.engine.LeastSquaresProblem`; the
+    state is ``(cameras, points, shared)``."""
+
+    def __init__(self, problem: Problem, inner: bool):
+        self.problem, self.inner = problem, inner
+        self.st = Structure(problem)
+        w = problem.obs / problem.sigma[:, None]
+        self.data_norm = float(np.sqrt(np.sum(w * w)))
+
+    def linearise(self, state):
+        return _Linearisation(self, state)
+
+    def cost(self, state):
+        with np.errstate(over="ignore", invalid="ignore"):
+            return cost(self.problem, *state)
+
+    def retract(self, state, step, t=1.0):
+        cams, pts, shr = state
+        dc, dp = step
+        dcam, dsh = _split(self.st, dc)
+        return cams + t * dcam, pts + t * dp, shr + t * dsh
+
+    def step_size(self, state, step):
+        cams, pts, shr = state
+        dc, dp = step
+        size = max(np.abs(dc).max(initial=0.0), np.abs(dp).max(initial=0.0))
+        scale = max(np.abs(cams).max(initial=0.0), np.abs(pts).max(initial=0.0), np.abs(shr).max(initial=0.0), 1.0)
+        return float(size), float(scale)
+
+    def zero_residual(self, c):
+        return bool(np.sqrt(2.0 * c) <= 1e3 * np.finfo(float).eps * self.data_norm)
+
+    def singular(self, reason, iteration, steps):
+        return DatumDefectError(
+            f"{reason} at iteration {iteration} without damping: the block has a datum defect or an undetermined "
+            "unknown. Choose a datum -- fix or weight control points (7 or more coordinates), fix the pose of one "
+            "image and one more coordinate (dependent relative orientation), use datum='inner' (inner "
+            "constraints), or method='lm' for a free network."
+        )
+
+
+def solve(problem: Problem, *, options: SolverOptions | None = None, datum: str | None = None,
+          **solver_options) -> BundleResult:
     """Adjust ``problem`` (its parameters are not modified; the result holds the new ones).
+
+    The loop is photokit's one minimiser (:func:`photokit.engine.minimise`); the linear step is the
+    Schur-reduced camera system (dense or banded Cholesky), bordered by inner constraints for
+    ``datum="inner"``.
 
     Parameters
     ----------
-    method : ``"lm"``, ``"gn"`` or ``"gn-armijo"``
-    ftol : stop when the relative decrease of the cost is below ``ftol``
-    xtol : stop when the largest update, relative to the parameters' magnitude, is below ``xtol``
-    gtol : stop when the largest gradient component is below ``gtol`` times the cost
+    problem : the :class:`Problem`
+    options : :class:`photokit.engine.SolverOptions`; or its fields as keywords: ``method`` (``"lm"``,
+        ``"gn"``, ``"gn-armijo"``), ``damping``, ``ftol``, ``xtol``, ``gtol``, ``max_iter``, ``lambda0``,
+        ``on_failure`` (``"return"`` unless given), ``verbose``
     datum : ``None`` -- the datum is what the problem fixes or weights (control, fixed parameters,
         priors) or, with ``"lm"``, the damping (free network); ``"inner"`` -- inner constraints on
         the object points (minimum norm of their corrections: 3 translations, 3 rotations, scale),
         which needs a block without control
-    on_failure : ``"return"`` (flagged result) or ``"raise"`` (:class:`ConvergenceError`) when the
-        iteration cap is reached
+
+    Returns
+    -------
+    BundleResult
+        ``converged`` means stationary; ``summary.termination`` says why the iterations ended
 
     Raises
     ------
+    ShapeError : an unknown option or datum, or inner constraints together with control
     DatumDefectError : without damping the reduced system is singular (choose a datum)
+    ConvergenceError : undamped iterations diverged, or (``on_failure="raise"``) no convergence
     """
-    if method not in ("lm", "gn", "gn-armijo"):
-        raise ShapeError(f"method must be 'lm', 'gn' or 'gn-armijo', got {method!r}.")
+    opts = SolverOptions.from_kwargs(options or SolverOptions(on_failure="return"), **solver_options)
     if datum not in (None, "inner"):
         raise ShapeError(f"datum must be None or 'inner', got {datum!r}.")
     if datum == "inner" and (problem.fixed_points.any() or len(problem.prior_points) or len(problem.prior_images)):
@@ -109,119 +232,19 @@ def solve(problem: Problem, *, method: str = "lm", max_iter: int = 100, ftol: fl
         srt = np.argsort(problem.cam_idx, kind="stable")
         problem = problem.replace(cam_idx=problem.cam_idx[srt], pt_idx=problem.pt_idx[srt], obs=problem.obs[srt],
                                   sigma=problem.sigma[srt])
-    st = Structure(problem)
-    cams, pts, shr = problem.cameras.copy(), problem.points.copy(), problem.shared.copy()
-    c0 = cost(problem, cams, pts, shr)
-    cur = c0
-    lam = lambda0 if method == "lm" else 0.0
-    nu = 2.0
-    history = [{"iteration": 0, "cost": cur, "lambda": lam, "step": np.nan, "accepted": True}]
-    converged, message = False, f"iteration cap of {max_iter} reached"
-    it = 0
-    Sf = None
-    G = inner_constraint_basis(pts, st.free_pt) if datum == "inner" else None
-    r, U, gc, V, gp, W = assemble(problem, st, cams, pts, shr)
-    for it in range(1, max_iter + 1):
-        grad = max(np.abs(gc[st.free_c]).max(initial=0.0), np.abs(gp[st.free_pt]).max(initial=0.0))
-        if grad <= gtol * max(cur, 1e-300):
-            converged, message = True, f"gradient below gtol = {gtol:g}"
-            it -= 1
-            break
-        while True:
-            out, why = schur_step(problem, st, U, gc, V, gp, W, lam, damping == "marquardt", G)
-            if out is None:
-                if method != "lm" and it > 1:
-                    raise ConvergenceError(
-                        f"{method}: {why} at iteration {it}, after {it - 1} undamped step(s) from the initial values "
-                        f"(cost {cur:.6g}): the iterations diverged. Use better initial values or method='lm'."
-                    )
-                if method != "lm":
-                    raise DatumDefectError(
-                        f"{why} at iteration {it} without damping: the block has a datum defect or an undetermined "
-                        "unknown. Choose a datum -- fix or weight control points (7 or more coordinates), fix the "
-                        "pose of one image and one more coordinate (dependent relative orientation), use "
-                        "datum='inner' (inner constraints), or method='lm' for a free network."
-                    )
-                lam = max(lam * nu, 1e-8)
-                nu *= 2
-                if lam > 1e16:
-                    raise ConvergenceError("Levenberg-Marquardt: the damped system stayed singular (lambda > 1e16).")
-                continue
-            dc, dp, Sf = out
-            dcam, dsh = _split(st, dc)
-            t = 1.0
-            new_c, new_p, new_s = cams + dcam, pts + dp, shr + dsh
-            new_cost = cost(problem, new_c, new_p, new_s)
-            if method == "gn-armijo":
-                slope = -float(gc @ dc + gp[st.free_pt].ravel() @ dp[st.free_pt].ravel())
-                while not (np.isfinite(new_cost) and new_cost <= cur + 1e-4 * t * slope) and t > 1e-10:
-                    t *= 0.5
-                    new_c, new_p, new_s = cams + t * dcam, pts + t * dp, shr + t * dsh
-                    new_cost = cost(problem, new_c, new_p, new_s)
-            if method != "lm":
-                accepted = bool(np.isfinite(new_cost))
-                break
-            # gain ratio against the decrease the damped linear model predicts
-            pred = 0.5 * float(dc @ gc + dp.ravel() @ gp.ravel()) + 0.5 * _damped_term(U, V, dc, dp, lam, damping)
-            rho = (cur - new_cost) / pred if pred > 0 else -1.0
-            if np.isfinite(new_cost) and rho > 0:
-                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                nu = 2.0
-                accepted = True
-                break
-            history.append({"iteration": it, "cost": new_cost, "lambda": lam, "step": float(np.abs(dc).max()),
-                            "accepted": False})
-            if pred <= 1e-15 * cur:
-                accepted = False
-                break
-            lam *= nu
-            nu *= 2.0
-            if lam > 1e16:
-                accepted = False
-                break
-        if not accepted:
-            converged, message = True, "no step decreases the cost beyond rounding (converged)"
-            break
-        step = max(np.abs(t * dc).max(initial=0.0), np.abs(t * dp).max(initial=0.0))
-        scale = max(np.abs(cams).max(initial=0.0), np.abs(pts).max(initial=0.0), np.abs(shr).max(initial=0.0), 1.0)
-        dcost = cur - new_cost
-        cams, pts, shr, cur = new_c, new_p, new_s, new_cost
-        history.append({"iteration": it, "cost": cur, "lambda": lam, "step": step, "accepted": True})
-        if verbose:
-            print(f"iteration {it:3d}: cost {cur:.10g}, lambda {lam:.3g}, step {step:.3g}")
-        if not np.isfinite(cur):
-            raise ConvergenceError(f"the bundle diverged at iteration {it}: the cost is not finite.")
-        if G is not None:
-            G = inner_constraint_basis(pts, st.free_pt)
-        r, U, gc, V, gp, W = assemble(problem, st, cams, pts, shr)
-        if abs(dcost) <= ftol * max(cur, 1e-300):
-            converged, message = True, f"relative cost change below ftol = {ftol:g}"
-            break
-        if step <= xtol * scale:
-            converged, message = True, f"parameter change below xtol = {xtol:g}"
-            break
-    if not converged and on_failure == "raise":
-        raise ConvergenceError(f"bundle adjustment did not converge: {message} (cost {cur:.6g}).")
+    bp = _BundleProblem(problem, datum == "inner")
+    state0 = (problem.cameras.copy(), problem.points.copy(), problem.shared.copy())
+    (cams, pts, shr), lin, summary = minimise(bp, state0, opts)
     # the undamped reduced system at the solution (its null space is the datum defect, if any)
-    reduced = reduce_fast(st, U, V, W, gc, gp)
-    Sf = None if reduced is None else reduced[0][np.ix_(st.free_c, st.free_c)]
+    reduced = reduce_fast(bp.st, lin.U, lin.V, lin.W, lin.gc, lin.gp)
+    Sf = None if reduced is None else reduced[0][np.ix_(bp.st.free_c, bp.st.free_c)]
     red = problem.redundancy
     if datum == "inner":
         red += 7  # the seven constraints are equations too: the free network's defect is not unknowns
-    sigma0 = float(np.sqrt(2 * cur / red)) if red > 0 else float("nan")
-    return BundleResult(cameras=cams, points=pts, initial_cost=c0, final_cost=cur, sigma0=sigma0, redundancy=red,
-                        n_unknowns=problem.n_unknowns, iterations=it, converged=converged, message=message,
-                        history=tuple(history), seconds=time.perf_counter() - t0,
-                        method={"lm": "Levenberg-Marquardt", "gn": "Gauss-Newton",
-                                "gn-armijo": "Gauss-Newton-Armijo"}[method], reduced=Sf,
-                        shared=shr if problem.shared.size else None, datum="inner" if datum == "inner" else "given")
-
-
-def _damped_term(U, V, dc, dp, lam, damping):
-    if lam == 0:
-        return 0.0
-    if damping == "marquardt":
-        dU = np.diag(U)
-        dV = np.diagonal(V, axis1=1, axis2=2)
-        return lam * float(np.sum(dU * dc**2) + np.sum(dV * dp**2))
-    return lam * float(np.sum(dc**2) + np.sum(dp**2))
+    sigma0 = float(np.sqrt(2 * summary.final_cost / red)) if red > 0 else float("nan")
+    return BundleResult(cameras=cams, points=pts, initial_cost=summary.initial_cost, final_cost=summary.final_cost,
+                        sigma0=sigma0, redundancy=red, n_unknowns=problem.n_unknowns, iterations=summary.iterations,
+                        converged=summary.converged, message=summary.message, history=summary.history,
+                        seconds=time.perf_counter() - t0, method=summary.method, reduced=Sf,
+                        shared=shr if problem.shared.size else None, datum="inner" if datum == "inner" else "given",
+                        summary=summary)

@@ -1,0 +1,102 @@
+"""What the minimiser is told: :class:`SolverOptions` (one options type for every adjustment)."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, fields, replace
+
+from ..errors import ShapeError
+
+__all__ = ["SolverOptions", "METHODS", "DAMPINGS"]
+
+METHODS = ("lm", "gn", "gn-armijo")
+DAMPINGS = ("marquardt", "levenberg")
+ON_FAILURE = ("return", "raise")
+
+
+def _choice(value, allowed, what):
+    if value in allowed:
+        return
+    close = difflib.get_close_matches(str(value), allowed, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ShapeError(f"{what} must be one of {', '.join(map(repr, allowed))}, got {value!r}{hint}.")
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of :func:`photokit.engine.minimise`, named as in Ceres where Ceres has the option.
+
+    Parameters
+    ----------
+    method : ``"lm"`` (Levenberg-Marquardt), ``"gn"`` (Gauss-Newton) or ``"gn-armijo"`` (Gauss-Newton
+        with a backtracking Armijo line search)
+    damping : ``"marquardt"`` -- ``lambda D`` with ``D`` the running maximum of ``diag(J'PJ)`` (Moré's
+        scaling: invariant to the units of the unknowns) -- or ``"levenberg"`` (``lambda I``)
+    ftol : function tolerance: a step that changes the cost by at most ``ftol * cost`` ends the
+        iterations if the solution is stationary (see ``gtol``)
+    xtol : parameter tolerance: a step with ``|dx|_inf <= xtol * (|x|_inf + xtol)`` ends the iterations
+        if the solution is stationary
+    gtol : gradient tolerance on the scaled problem.  The *stationarity* of an estimate is
+        ``s = sqrt(g' N^+ g / v'Pv)`` -- the cosine of the angle between the weighted residual vector
+        and the range of the Jacobian, i.e. the length of the gradient once the unknowns are scaled by
+        ``N^(1/2)`` -- so that ``s^2`` is the relative decrease of the cost that a full Gauss-Newton
+        step would give.  It is invariant to the units of the unknowns and of the observations.  An
+        estimate is *converged* when ``s^2 <= max(gtol^2, ftol)`` -- the linear model promises no
+        relative decrease above the function tolerance -- or when its residuals vanish to rounding.
+        A stop for any other reason (iteration cap, no decreasing step, a plateau or tiny damped
+        steps that fail this test) is reported as not converged.
+    max_iter : iteration cap (``max_num_iterations``)
+    lambda0 : initial damping ``lambda`` of Levenberg-Marquardt (relative to ``D``; Ceres's default
+        trust region radius 1e4 is ``lambda0 = 1e-4``)
+    on_failure : ``"return"`` the result flagged ``converged=False``, or ``"raise"``
+        :class:`~photokit.errors.ConvergenceError` when the result is not converged
+    verbose : print one line per iteration
+
+    Raises
+    ------
+    ShapeError : an unknown method, damping or on_failure (with the closest valid name), or a
+        tolerance that is negative or not finite
+    """
+
+    method: str = "lm"
+    damping: str = "marquardt"
+    ftol: float = 1e-10
+    xtol: float = 1e-10
+    gtol: float = 1e-10
+    max_iter: int = 100
+    lambda0: float = 1e-4
+    on_failure: str = "return"
+    verbose: bool = False
+
+    def __post_init__(self):
+        _choice(self.method, METHODS, "method")
+        _choice(self.damping, DAMPINGS, "damping")
+        _choice(self.on_failure, ON_FAILURE, "on_failure")
+        for name in ("ftol", "xtol", "gtol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0 <= float(v) < 1):
+                raise ShapeError(f"{name} must be a number in [0, 1), got {v!r}.")
+        if not (isinstance(self.lambda0, (int, float)) and float(self.lambda0) > 0):
+            raise ShapeError(f"lambda0 must be positive, got {self.lambda0!r}.")
+        if not (isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1):
+            raise ShapeError(f"max_iter must be an integer >= 1, got {self.max_iter!r}.")
+
+    @classmethod
+    def from_kwargs(cls, base: SolverOptions | None = None, **kw) -> SolverOptions:
+        """Options from keyword arguments (unknown names are refused with the closest valid one)."""
+        names = [f.name for f in fields(cls)]
+        for k in kw:
+            if k not in names:
+                close = difflib.get_close_matches(k, names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ShapeError(f"unknown solver option {k!r}{hint}; the options are {', '.join(names)}.")
+        return replace(base or cls(), **kw)
+
+    @property
+    def stationarity_tol(self) -> float:
+        """The bound on ``s^2`` (relative Gauss-Newton decrease) below which an estimate is converged."""
+        return max(float(self.gtol) ** 2, float(self.ftol), 1e-30)
+
+    @property
+    def method_name(self) -> str:
+        return {"lm": "Levenberg-Marquardt", "gn": "Gauss-Newton", "gn-armijo": "Gauss-Newton-Armijo"}[self.method]
