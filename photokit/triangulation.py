@@ -8,6 +8,11 @@ r"""Reconstruction of 3D points from two or more oriented images (chapter 05).
 * :func:`triangulate_nview` -- Gauss-Newton on the reprojection error of every point (N views).
 * :func:`space_intersection` -- the photogrammetric forward intersection from oriented photos
   (collinearity, Wolf's ``M``), with the covariance of each point and its intersection angle.
+* :func:`fundamental_from_projections` -- ``F`` of two cameras (used here and by :mod:`photokit.twoview`).
+
+The iterative methods run photokit's one minimiser (:func:`photokit.engine.minimise`) with the
+block-diagonal linear step (:class:`photokit.engine.BlockProblem`): all points at once, each its own
+3x3 normal block.  This module is below :mod:`photokit.twoview` (which imports it, never the reverse).
 
 Rays that are nearly parallel determine a point badly; below ``min_angle`` (radians) this is an
 error (:class:`~photokit.errors.DegenerateConfigurationError`) rather than a far-away guess.
@@ -23,7 +28,28 @@ from . import _validate as _v
 from .errors import BehindCameraError, DegenerateConfigurationError, ShapeError, TooFewPointsError
 
 __all__ = ["triangulate_linear", "triangulate_optimal", "triangulate_nview", "Triangulation",
-           "space_intersection", "Intersection", "intersection_angles"]
+           "space_intersection", "Intersection", "intersection_angles", "fundamental_from_projections"]
+
+
+def fundamental_from_projections(P1, P2) -> np.ndarray:
+    """``F = [e2]x P2 P1^+`` with ``e2 = P2 C1`` (``C1`` the centre of ``P1``); unit norm, the largest
+    entry positive.
+
+    Raises
+    ------
+    ShapeError : ``P1`` or ``P2`` not (3, 4); NonFiniteError : NaN/inf entries
+    """
+    from .rotation import skew
+
+    P1 = _v.finite(_v.as_float_array(P1, "P1"), "P1")
+    P2 = _v.finite(_v.as_float_array(P2, "P2"), "P2")
+    if P1.shape != (3, 4) or P2.shape != (3, 4):
+        raise ShapeError("P1 and P2 must be (3, 4).")
+    C1 = np.linalg.svd(P1)[2][-1]
+    e2 = P2 @ C1
+    F = skew(e2) @ P2 @ np.linalg.pinv(P1)
+    F = F / np.linalg.norm(F)
+    return F * np.sign(F.flat[np.argmax(np.abs(F))])
 
 
 def _views(Ps, xs):
@@ -126,8 +152,6 @@ def triangulate_optimal(P1, P2, x1, x2, *, F=None, min_angle: float = 1e-3) -> t
     (minimum of the sum of squared image distances, a root of a degree-6 polynomial), then
     triangulated exactly.  Returns ``(X, x1_corrected, x2_corrected)``.
     """
-    from .twoview import fundamental_from_projections
-
     P, x = _views([P1, P2], [x1, x2])
     F = fundamental_from_projections(P[0], P[1]) if F is None else np.asarray(F, float)
     N = x.shape[1]
@@ -195,6 +219,7 @@ class Triangulation:
     rms: float
     angles: np.ndarray
     iterations: int
+    summary: object = None  # the engine's Summary
 
 
 def _project(P, X):
@@ -202,48 +227,70 @@ def _project(P, X):
     return h[:, :2] / h[:, 2:3], h
 
 
+def _solve_blocks(evaluate, data_norm, X, options, max_iter, tol):
+    from .engine import BlockProblem, SolverOptions, minimise
+
+    kw = {"method": "gn", "max_iter": max_iter, "xtol": tol, "on_failure": "raise"}
+    opts = SolverOptions.from_kwargs(options, **kw) if options is None else options
+    X, _, summary = minimise(BlockProblem(evaluate, data_norm, "point"), X, opts)
+    return X, summary
+
+
 def triangulate_nview(Ps, xs, *, X0=None, sigma: float = 1.0, max_iter: int = 20, tol: float = 1e-12,
-                      min_angle: float = 1e-3) -> Triangulation:
+                      min_angle: float = 1e-3, options=None) -> Triangulation:
     """Gauss-Newton triangulation of every point from V >= 2 views (minimum reprojection error).
 
-    All points iterate together but independently (batched 3x3 normal equations).  ``sigma`` is the
-    image measurement standard deviation for the covariance; ``X0`` the initial points (linear
-    triangulation by default).
+    All points iterate together but independently (batched 3x3 normal equations, the engine's
+    block-diagonal step).
+
+    Parameters
+    ----------
+    Ps : V (3, 4) projection matrices; xs : V arrays (N, 2) of image points
+    X0 : (N, 3) initial points (linear triangulation by default)
+    sigma : image measurement standard deviation (covariance of points without redundancy)
+    max_iter, tol : iteration cap and parameter tolerance (``options`` overrides both)
+    min_angle : smallest intersection angle (radians) of the linear initial values
+    options : :class:`photokit.engine.SolverOptions` (default Gauss-Newton, raising when not converged)
+
+    Returns
+    -------
+    Triangulation
+
+    Raises
+    ------
+    ShapeError, TooFewPointsError : bad input; BehindCameraError : a point on a principal plane;
+    DegenerateConfigurationError : a point its rays do not determine; ConvergenceError : no convergence
     """
     P, x = _views(Ps, xs)
     V, N = x.shape[:2]
     X = triangulate_linear(Ps, xs, min_angle=min_angle) if X0 is None else _v.points(X0, 3, "X0", allow_single=False)[0]
-    iterations = 0
-    for it in range(1, max_iter + 1):
-        iterations = it
-        Nm = np.zeros((N, 3, 3))
-        g = np.zeros((N, 3))
+    if X.shape != (N, 3):
+        raise ShapeError(f"X0 must be ({N}, 3), one initial point per image point, got {X.shape}.")
+    s = 1.0 / float(sigma)
+
+    def evaluate(XX, jacobians=True):
+        r = np.empty((N, V, 2))
+        J = np.empty((N, V, 2, 3)) if jacobians else None
         for k in range(V):
-            xy, h = _project(P[k], X)
+            xy, h = _project(P[k], XX)
             w = h[:, 2]
             if np.any(w == 0):
                 raise BehindCameraError("a point lies on the principal plane of a camera.")
-            J = (P[k][None, :2, :3] - xy[:, :, None] * P[k][None, 2:3, :3]) / w[:, None, None]  # (N, 2, 3)
-            r = x[k] - xy
-            Nm += np.swapaxes(J, 1, 2) @ J
-            g += np.einsum("nij,ni->nj", J, r)
-        dX = np.linalg.solve(Nm, g[:, :, None])[:, :, 0]
-        X = X + dX
-        if np.abs(dX).max() <= tol * (1 + np.abs(X).max()):
-            break
+            r[:, k] = (x[k] - xy) * s
+            if jacobians:
+                J[:, k] = s * (P[k][None, :2, :3] - xy[:, :, None] * P[k][None, 2:3, :3]) / w[:, None, None]
+        return r.reshape(N, 2 * V), None if J is None else J.reshape(N, 2 * V, 3)
+
+    X, summary = _solve_blocks(evaluate, s * float(np.linalg.norm(x)), X, options, max_iter, tol)
     res = np.stack([x[k] - _project(P[k], X)[0] for k in range(V)])
     dof = 2 * V - 3
     vv = np.sum(res**2, axis=(0, 2))
     s2 = vv / dof if dof > 0 else np.full(N, sigma**2)
-    # final normal matrices
-    Nm = np.zeros((N, 3, 3))
-    for k in range(V):
-        xy, h = _project(P[k], X)
-        J = (P[k][None, :2, :3] - xy[:, :, None] * P[k][None, 2:3, :3]) / h[:, 2][:, None, None]
-        Nm += np.swapaxes(J, 1, 2) @ J
+    _, J = evaluate(X)
+    Nm = np.swapaxes(J, 1, 2) @ J / s**2
     cov = np.linalg.inv(Nm) * (sigma**2 if dof <= 0 else s2[:, None, None])
     return Triangulation(X=X, cov=cov, residuals=res, rms=float(np.sqrt(np.mean(res**2))),
-                         angles=intersection_angles(Ps, X), iterations=iterations)
+                         angles=intersection_angles(Ps, X), iterations=summary.iterations, summary=summary)
 
 
 @dataclass(frozen=True, eq=False)
@@ -264,13 +311,24 @@ class Intersection:
 
 
 def space_intersection(xs, Ms, X0s, c, xp=0.0, yp=0.0, *, sigma: float = 1.0, max_iter: int = 20,
-                       min_angle: float = 1e-3) -> Intersection:
+                       min_angle: float = 1e-3, options=None) -> Intersection:
     """Forward intersection of N points from V >= 2 oriented photos (collinearity, Wolf's ``M``).
 
     Parameters
     ----------
     xs : V arrays (N, 2) of image coordinates (mm); Ms, X0s : the V exterior orientations
     c, xp, yp : interior orientation (shared); sigma : image precision for points without redundancy
+    max_iter : iteration cap; min_angle : smallest intersection angle (radians)
+    options : :class:`photokit.engine.SolverOptions` (default Gauss-Newton, raising when not converged)
+
+    Returns
+    -------
+    Intersection
+
+    Raises
+    ------
+    ShapeError : inconsistent inputs; DegenerateConfigurationError : rays too parallel, or a point its
+    rays do not determine; ConvergenceError : no convergence
     """
     from .collinearity import photogrammetric_projection_matrix, project, project_jacobians
     from .rotation import matrix_to_opk
@@ -283,18 +341,23 @@ def space_intersection(xs, Ms, X0s, c, xp=0.0, yp=0.0, *, sigma: float = 1.0, ma
     xl = [_v.points(x, 2, "xs[i]", allow_single=False)[0] for x in xs]
     N = len(X)
     angs = [matrix_to_opk(M) for M in Ms]
-    for _ in range(max_iter):
-        Nm = np.zeros((N, 3, 3))
-        g = np.zeros((N, 3))
+    s_ = 1.0 / float(sigma)
+
+    def evaluate(XX, jacobians=True):
+        r = np.empty((N, V, 2))
+        J = np.empty((N, V, 2, 3)) if jacobians else None
         for k in range(V):
-            J = project_jacobians(X, angs[k], X0s[k], c, xp, yp)
-            r = xl[k] - J.xy
-            Nm += np.swapaxes(J.d_X, 1, 2) @ J.d_X
-            g += np.einsum("nij,ni->nj", J.d_X, r)
-        dX = np.linalg.solve(Nm, g[:, :, None])[:, :, 0]
-        X = X + dX
-        if np.abs(dX).max() < 1e-12 * (1 + np.abs(X).max()):
-            break
+            if jacobians:
+                jk = project_jacobians(XX, angs[k], X0s[k], c, xp, yp)
+                r[:, k] = (xl[k] - jk.xy) * s_
+                J[:, k] = jk.d_X * s_
+            else:
+                r[:, k] = (xl[k] - project(XX, Ms[k], X0s[k], c, xp, yp)) * s_
+        return r.reshape(N, 2 * V), None if J is None else J.reshape(N, 2 * V, 3)
+
+    X, _ = _solve_blocks(evaluate, s_ * float(np.sqrt(sum(np.sum(v * v) for v in xl))), X, options, max_iter, 1e-12)
+    _, J = evaluate(X)
+    Nm = np.swapaxes(J, 1, 2) @ J / s_**2
     res = np.stack([xl[k] - project(X, Ms[k], X0s[k], c, xp, yp) for k in range(V)])
     dof = 2 * V - 3
     s0 = np.sqrt(np.sum(res**2, axis=(0, 2)) / dof) if dof > 0 else np.full(N, np.nan)

@@ -22,7 +22,8 @@ import numpy as np
 
 from . import _validate as _v
 from .errors import DegenerateConfigurationError, ShapeError
-from .rotation import opk_to_matrix, skew
+from .rotation import opk_to_matrix
+from .triangulation import fundamental_from_projections, space_intersection, triangulate_linear
 
 __all__ = ["normalized_coordinates", "fundamental_8pt", "fundamental_7pt", "fundamental_from_projections",
            "essential_5pt", "essential_matrix", "essential_from_fundamental", "nearest_essential",
@@ -151,17 +152,6 @@ def fundamental_7pt(x1, x2) -> list[np.ndarray]:
         F = F2 + r.real * G
         out.append(_sign_norm(T2.T @ F @ T1))
     return out
-
-
-def fundamental_from_projections(P1, P2) -> np.ndarray:
-    """``F = [e2]x P2 P1^+`` with ``e2 = P2 C1`` (``C1`` the centre of ``P1``); unit norm."""
-    P1 = _v.finite(_v.as_float_array(P1, "P1"), "P1")
-    P2 = _v.finite(_v.as_float_array(P2, "P2"), "P2")
-    if P1.shape != (3, 4) or P2.shape != (3, 4):
-        raise ShapeError("P1 and P2 must be (3, 4).")
-    C1 = np.linalg.svd(P1)[2][-1]
-    e2 = P2 @ C1
-    return _sign_norm(skew(e2) @ P2 @ np.linalg.pinv(P1))
 
 
 def essential_from_fundamental(F, K1, K2=None) -> np.ndarray:
@@ -315,7 +305,6 @@ def _depths(R, t, a, b):
     """Depths of the linearly triangulated points in both cameras (CV frames)."""
     P1 = np.hstack([np.eye(3), np.zeros((3, 1))])
     P2 = np.hstack([R, t[:, None]])
-    from .triangulation import triangulate_linear
 
     X = triangulate_linear([P1, P2], [a, b], min_angle=0.0)
     return X[:, 2], (X @ R.T + t)[:, 2], X
@@ -467,7 +456,6 @@ def relative_orientation(x_left, x_right, c, xp=0.0, yp=0.0, *, bx=None, method:
         res = adjust_nonlinear(f, np.zeros(5), np.zeros(n), None, method="lm",
                                names=("by", "bz", "omega", "phi", "kappa"))
         by, bz, w, p, k = res.x
-        from .triangulation import space_intersection
 
         Mr = opk_to_matrix(w, p, k)
         Xm = space_intersection([xl, xr], [np.eye(3), Mr], [X0l, np.array([bx, by, c + bz])], c, xp, yp).X

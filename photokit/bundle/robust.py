@@ -8,7 +8,8 @@ matrix.  :func:`snoop_bundle` rejects the largest ``|w| > k`` and re-adjusts, on
 
 **IRLS.** :func:`solve_robust` re-adjusts with the weight factors of :func:`photokit.lsq.robust_weights`
 (Huber, Cauchy) of each observation's standardised residual until they settle, and lists the
-down-weighted observations.
+down-weighted observations.  Both loops are the engine's (:mod:`photokit.engine.robust`), shared with
+:mod:`photokit.lsq`.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DatumDefectError
-from ..lsq import robust_weights
 from .normal import Structure, assemble, reduce
 from .problem import Problem
 from .solver import BundleResult, solve
@@ -102,36 +102,50 @@ def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float
 
 
 def snoop_bundle(problem: Problem, *, alpha: float = 0.001, max_reject: int = 20, **solve_kw):
-    """Adjust, reject the observation with the largest ``|w| > k``, re-adjust; repeat.
+    """Adjust, reject the observation with the largest ``|w| > k``, re-adjust; repeat
+    (:func:`photokit.engine.iterative_rejection`).
 
-    Returns ``(result, problem_without_rejected, rejected)`` with ``rejected`` the indices of the
-    rejected observations in the *original* problem, in the order they were rejected.  An
-    observation whose removal would leave a point with fewer than two rays is kept (and reported
-    in the message of the last snooping)."""
-    keep = np.ones(problem.n_obs, bool)
-    rejected = []
-    cur = problem
-    res = solve(cur, **solve_kw)
-    while len(rejected) < max_reject:
+    Parameters
+    ----------
+    problem : the bundle :class:`Problem`
+    alpha : significance level of each w-test
+    max_reject : cap on the rejections; stopping at it with suspects left warns
+        (:class:`~photokit.errors.AdjustmentWarning`)
+    solve_kw : passed to :func:`~photokit.bundle.solve`
+
+    Returns
+    -------
+    (BundleResult, Problem, list)
+        the last adjustment, the problem without the rejected observations, and the indices of the
+        rejected observations in the *original* problem, in the order they were rejected.  An
+        observation whose removal would leave a free point with fewer than two rays is kept.
+    """
+    from ..engine import iterative_rejection
+
+    current = {}
+
+    def adjust(keep, prev):
+        cur = subset(problem, keep)
+        if prev is not None:
+            cur = cur.replace(cameras=prev.cameras, points=prev.points, shared=prev.shared)
+        current["problem"] = cur
+        return solve(cur, **solve_kw)
+
+    def suspects(res, keep):
+        cur = current["problem"]
         sn = normalized_residuals(cur, res, alpha=alpha)
         orig = np.flatnonzero(keep)
         counts = np.bincount(cur.pt_idx, minlength=len(cur.points))
-        cand = [o for o in sn.suspects if counts[cur.pt_idx[o]] > 2 or cur.fixed_points[cur.pt_idx[o]]]
-        if not cand:
-            break
-        o = int(cand[0])
-        rejected.append(int(orig[o]))
-        keep[orig[o]] = False
-        cur = subset(problem, keep)
-        cur = cur.replace(cameras=res.cameras, points=res.points, shared=res.shared)
-        res = solve(cur, **solve_kw)
-    return res, cur, rejected
+        return [int(orig[o]) for o in sn.suspects if counts[cur.pt_idx[o]] > 2 or cur.fixed_points[cur.pt_idx[o]]]
+
+    out = iterative_rejection(adjust, suspects, problem.n_obs, max_reject=max_reject)
+    return out.result, current["problem"], out.rejected
 
 
 @dataclass(frozen=True, eq=False)
 class RobustBundle:
     """IRLS result: the final adjustment, the weight factor of every observation, the down-weighted
-    ones, the loss and its threshold."""
+    ones, the loss and its threshold, the number of reweightings and whether they settled."""
 
     result: BundleResult
     weights: np.ndarray
@@ -139,38 +153,51 @@ class RobustBundle:
     loss: str
     k: float
     iterations: int
+    converged: bool = True
 
     def __str__(self):
-        return (f"robust bundle (IRLS, {self.loss}, k = {self.k:g}): {self.iterations} reweighting(s), "
+        state = "settled" if self.converged else "NOT settled (cap reached)"
+        return (f"robust bundle (IRLS, {self.loss}, k = {self.k:g}): {self.iterations} reweighting(s), {state}, "
                 f"{len(self.downweighted)} observation(s) down-weighted (weight < 1), "
                 f"{int(np.sum(self.weights < 0.1))} below 0.1\n" + str(self.result))
 
 
 def solve_robust(problem: Problem, *, loss: str = "huber", k: float | None = None, max_outer: int = 20,
                  tol: float = 1e-3, **solve_kw) -> RobustBundle:
-    """Iteratively reweighted bundle adjustment.
+    """Iteratively reweighted bundle adjustment (:func:`photokit.engine.irls`).
 
     The standardised residual of an observation is the RMS of its two whitened coordinates; its
-    weight factor multiplies ``1/sigma^2``.  Huber's default threshold is ``k = 1.345``, Cauchy's
-    ``2.385`` (see :func:`photokit.lsq.robust_weights`)."""
-    kk = {"huber": 1.345, "cauchy": 2.385}.get(loss) if k is None else k
-    if kk is None:
-        raise ValueError(f"loss must be 'huber' or 'cauchy', got {loss!r}.")
-    wts = np.ones(problem.n_obs)
-    cur = problem
-    res = solve(cur, **solve_kw)
-    iterations = 0
-    for it in range(1, max_outer + 1):
-        iterations = it
+    weight factor multiplies ``1/sigma^2``.
+
+    Parameters
+    ----------
+    problem : the bundle :class:`Problem`
+    loss : ``"huber"`` (default threshold ``k = 1.345``) or ``"cauchy"`` (``2.385``)
+    k : threshold in units of the standard deviation (positive)
+    max_outer : cap on the reweightings (reaching it warns: :class:`~photokit.errors.AdjustmentWarning`)
+    tol : the reweighting has settled when no weight factor changes by more than ``tol``
+    solve_kw : passed to :func:`~photokit.bundle.solve`
+
+    Returns
+    -------
+    RobustBundle
+
+    Raises
+    ------
+    ShapeError : unknown loss, non-positive ``k``
+    """
+    from ..engine import irls
+
+    def adjust(wf, prev):
+        cur = problem.replace(sigma=problem.sigma / np.sqrt(wf))
+        if prev is not None:
+            cur = cur.replace(cameras=prev.cameras, points=prev.points, shared=prev.shared)
+        return solve(cur, **solve_kw)
+
+    def standardised(res):
         uv, _, _ = problem.evaluate(res.cameras, res.points, res.shared, jacobians=False)
-        u = np.sqrt(np.mean(((problem.obs - uv) / problem.sigma[:, None]) ** 2, axis=1))
-        new = np.maximum(robust_weights(u, loss, kk), 1e-12)
-        cur = problem.replace(sigma=problem.sigma / np.sqrt(new))
-        cur = cur.replace(cameras=res.cameras, points=res.points, shared=res.shared)
-        res = solve(cur, **solve_kw)
-        done = np.abs(new - wts).max() < tol
-        wts = new
-        if done:
-            break
-    return RobustBundle(result=res, weights=wts, downweighted=np.flatnonzero(wts < 1 - 1e-9), loss=loss, k=float(kk),
-                        iterations=iterations)
+        return np.sqrt(np.mean(((problem.obs - uv) / problem.sigma[:, None]) ** 2, axis=1))
+
+    out = irls(adjust, standardised, problem.n_obs, loss=loss, k=k, max_iter=max_outer, tol=tol)
+    return RobustBundle(result=out.result, weights=out.weights, downweighted=np.flatnonzero(out.weights < 1 - 1e-9),
+                        loss=loss, k=out.k, iterations=out.iterations, converged=out.converged)
