@@ -8,7 +8,8 @@ Sub-commands:
 * ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
-* ``photokit adjust FILE|FOLDER [--json OUT]`` -- bundle adjustment of a BAL problem or a DBAT-style block.
+* ``photokit adjust FILE|FOLDER [--json OUT] [--ftol/--xtol/--gtol]`` -- bundle adjustment of a BAL problem
+  or a DBAT-style block; exit code 0 converged, 3 not converged, 2 bad input.
 """
 
 from __future__ import annotations
@@ -173,21 +174,44 @@ def _package(args) -> int:
     return 0
 
 
+ADJUST_EXIT = {"converged": 0, "bad input": 2, "not converged": 3}
+
+
 def _adjust(args) -> int:
+    """Exit codes: 0 converged, 3 not converged (the reason on stderr), 2 bad input."""
+    from .errors import ConvergenceError
+
+    try:
+        return _adjust_run(args)
+    except ConvergenceError as exc:
+        print(f"photokit adjust: not converged: {exc}", file=sys.stderr)
+        return ADJUST_EXIT["not converged"]
+    except (ValueError, OSError) as exc:
+        print(f"photokit adjust: error: {exc}", file=sys.stderr)
+        return ADJUST_EXIT["bad input"]
+
+
+def _adjust_run(args) -> int:
     import json
     from pathlib import Path
 
     from .bundle import report, solve
+    from .engine import SolverOptions
     from .io import read_bal, read_dbat
 
     path = Path(args.path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist: give a BAL file or a DBAT-style project folder.")
+    opts = SolverOptions(method=args.method, max_iter=args.max_iter, ftol=args.ftol, xtol=args.xtol, gtol=args.gtol,
+                         on_failure="return")
     if path.is_dir():
         pj = read_dbat(path)
-        res = solve(pj.problem, method=args.method, max_iter=args.max_iter)
+        res = solve(pj.problem, options=opts)
         rep = report(pj.problem, res, check_points=pj.check, check_X=pj.check_X)
         print(rep)
         out = {"folder": str(path), "sigma0": res.sigma0, "redundancy": res.redundancy, "iterations": res.iterations,
                "seconds": round(res.seconds, 3), "converged": res.converged, "message": res.message,
+               "termination": str(res.termination),
                "images": [{"id": int(i), "omega_deg": float(np.rad2deg(q[0])), "phi_deg": float(np.rad2deg(q[1])),
                            "kappa_deg": float(np.rad2deg(q[2])), "X0": q[3:].tolist()}
                           for i, q in zip(pj.image_ids, res.cameras, strict=True)],
@@ -202,15 +226,20 @@ def _adjust(args) -> int:
             out["interior"] = {k: {"value": v, "std": std[k]} for k, v in pj.interior_dbat(res.shared).items()}
     else:
         problem = read_bal(path)
-        res = solve(problem, method=args.method, max_iter=args.max_iter)
+        res = solve(problem, options=opts)
         print(res)
         out = {"file": str(path), "cameras": len(problem.cameras), "points": len(problem.points),
                "observations": problem.n_obs, "initial_cost": res.initial_cost, "final_cost": res.final_cost,
                "iterations": res.iterations, "seconds": round(res.seconds, 3), "converged": res.converged,
                "message": res.message, "method": res.method}
+    out["termination"] = str(res.termination)
+    out["stationarity"] = res.summary.stationarity
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
-    return 0
+    if not res.converged:
+        print(f"photokit adjust: not converged ({res.termination}): {res.message}", file=sys.stderr)
+        return ADJUST_EXIT["not converged"]
+    return ADJUST_EXIT["converged"]
 
 
 def _cro_experiment(args) -> int:
@@ -268,12 +297,22 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="output folder")
     g.add_argument("--jobs", type=int, default=1, help="notebooks graded at once in folder mode (default 1)")
     g.set_defaults(func=_grade)
-    a = sub.add_parser("adjust", help="bundle-adjust a BAL file or a DBAT-style project folder (report printed)")
+    a = sub.add_parser("adjust", help="bundle-adjust a BAL file or a DBAT-style project folder (report printed)",
+                       description="Bundle-adjust a BAL problem or a DBAT-style project folder. Exit codes: 0 "
+                                   "converged, 3 not converged (the reason on stderr), 2 bad input.")
     a.add_argument("path", help="a BAL file (.txt, .bz2 or .gz) or a folder with case.json (DBAT style)")
     a.add_argument("--json", help="write the results (BAL: costs, iterations, seconds; block: sigma0, redundancy, "
                                   "images, points) to this file")
-    a.add_argument("--method", default="lm", choices=["lm", "gn", "gn-armijo"])
-    a.add_argument("--max-iter", type=int, default=100)
+    a.add_argument("--method", default="lm", choices=["lm", "gn", "gn-armijo"],
+                   help="Levenberg-Marquardt (default), Gauss-Newton, or Gauss-Newton with an Armijo line search")
+    a.add_argument("--max-iter", type=int, default=100, help="iteration cap (Ceres: max_num_iterations; default 100)")
+    a.add_argument("--ftol", "--function-tolerance", dest="ftol", type=float, default=1e-10,
+                   help="function tolerance: relative cost change that ends the iterations at a stationary point "
+                        "(Ceres: function_tolerance; default 1e-10)")
+    a.add_argument("--xtol", "--parameter-tolerance", dest="xtol", type=float, default=1e-10,
+                   help="parameter tolerance (Ceres: parameter_tolerance; default 1e-10)")
+    a.add_argument("--gtol", "--gradient-tolerance", dest="gtol", type=float, default=1e-10,
+                   help="gradient tolerance on the scaled problem (Ceres: gradient_tolerance; default 1e-10)")
     a.set_defaults(func=_adjust)
     e = sub.add_parser("cro-experiment", help="BBA against CRO-BBA on the CRO paper's simulated rig block (chapter 08)")
     e.add_argument("--trials", type=int, default=3, help="trials per noise level (the paper: 100; default 3)")

@@ -229,7 +229,9 @@ def test_cli_adjust_bal(tmp_path):
 
     out = tmp_path / "r.json"
     path = BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2"
-    assert main(["adjust", str(path), "--json", str(out), "--max-iter", "5"]) == 0
+    assert main(["adjust", str(path), "--json", str(out), "--max-iter", "5"]) == 3  # not converged in 5
+    assert json.loads(out.read_text())["termination"] == "iteration cap"
+    assert main(["adjust", str(path), "--json", str(out), "--ftol", "1e-6"]) == 0
     d = json.loads(out.read_text())
     assert d["cameras"] == 21 and d["final_cost"] < 1e-2 * d["initial_cost"]
     assert {"initial_cost", "final_cost", "iterations", "seconds"} <= set(d)
@@ -418,7 +420,7 @@ def test_collinearity_model_parametrisations_central_differences(rotation, rng):
         M = rotvec_to_matrix(pose[0, :3])
         xy = cm.evaluate(pose[:1], X[:1], jacobians=False)[0]
         np.testing.assert_allclose(xy[0], col.project(X[0], M, pose[0, 3:], 120.0, 0.05, -0.02), atol=1e-12)
-        assert cm.names[:3] == ("r1", "r2", "r3") and matrix_to_opk(M) is not None
+        assert cm.param_names[:3] == ("r1", "r2", "r3") and matrix_to_opk(M) is not None
 
 
 def test_a_block_in_the_axis_angle_parametrisation_gives_the_same_adjustment():
@@ -531,8 +533,8 @@ def test_self_calibration_model_against_sympy_and_the_foundation(rng):
     yb = my - yp
     r2 = xb**2 + yb**2
     rad = k1 * r2 + k2 * r2**2 + k3 * r2**3
-    xi = xb + xb * rad + p1 * (r2 + 2 * xb**2) + 2 * p2 * xb * yb
-    yi = yb + yb * rad + 2 * p1 * xb * yb + p2 * (r2 + 2 * yb**2)
+    xi = xb - (xb * rad + p1 * (r2 + 2 * xb**2) + 2 * p2 * xb * yb)  # correct the measured point
+    yi = yb - (yb * rad + 2 * p1 * xb * yb + p2 * (r2 + 2 * yb**2))
     uv = sp.Matrix([mx - (xi + c * U / W), my - (yi + c * V / W)])
     params = [c, xp, yp, a, s, k1, k2, k3, p1, p2]
     Jf = sp.lambdify([mx, my, U, V, W, *params], uv.jacobian(sp.Matrix(params)), "numpy")

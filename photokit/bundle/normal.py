@@ -102,6 +102,11 @@ class Structure:
         # Schur blocks are one batched matmul over these pairs and a segmented sum
         o = self.o
         ci_o = p.cam_idx[o]
+        if len(o) == 0:  # every point is fixed (a set of resections): no off-diagonal blocks
+            e = np.zeros(0, np.int64)
+            self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
+            self.pair_cols_a = self.pair_cols_b = e
+            return
         order = np.argsort(p.pt_idx[o], kind="stable")
         pts_sorted = p.pt_idx[o][order]
         kmax = int(np.bincount(pts_sorted).max(initial=1)) if len(o) else 1
@@ -164,7 +169,7 @@ class Structure:
 
     def sparse_W(self, W):
         """``W`` (m, q, 3) per observation as the CSR matrix (nc, 3 n_points)."""
-        data = np.bincount(self.W_map, weights=W.ravel(), minlength=self.W_nnz)
+        data = np.bincount(self.W_map, weights=W.ravel(), minlength=self.W_nnz).astype(float, copy=False)
         return self.sp.csr_matrix((data, self.W_indices, self.W_indptr), shape=(self.nc, 3 * self.n_pt))
 
 
@@ -190,9 +195,10 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
             U[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] = Jb.T @ Jb
             gc[c * pc:(c + 1) * pc] = Jb.T @ r2[cb[c]:cb[c + 1]]
     else:
-        U = np.bincount(st.U_flat, weights=(JcT @ Jc).ravel(), minlength=st.nc * st.nc)
+        U = np.bincount(st.U_flat, weights=(JcT @ Jc).ravel(), minlength=st.nc * st.nc).astype(float, copy=False)
         U = U.reshape(st.nc, st.nc)
-        gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc)
+        gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc).astype(float,
+                                                                                                         copy=False)
     if st.all_free_pt:
         JXm, rm, Vf, gf = JX, r, st.V_flat, st.gp_flat
     else:
@@ -200,8 +206,10 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         JXm, rm = JX[m], r[m]
         Vf, gf = st.V_flat.reshape(-1, 9)[m].ravel(), st.gp_flat.reshape(-1, 3)[m].ravel()
     JXmT = np.swapaxes(JXm, 1, 2)
-    V = np.bincount(Vf, weights=(JXmT @ JXm).ravel(), minlength=9 * st.n_pt).reshape(st.n_pt, 3, 3)
-    gp = np.bincount(gf, weights=(JXmT @ rm[:, :, None]).ravel(), minlength=3 * st.n_pt).reshape(st.n_pt, 3)
+    # (np.bincount of no observations is int64: every point fixed, a set of resections)
+    V = np.bincount(Vf, weights=(JXmT @ JXm).ravel(), minlength=9 * st.n_pt).astype(float).reshape(st.n_pt, 3, 3)
+    gp = np.bincount(gf, weights=(JXmT @ rm[:, :, None]).ravel(), minlength=3 * st.n_pt).astype(float).reshape(
+        st.n_pt, 3)
     if len(p.prior_points):
         w = 1.0 / p.prior_sigma**2
         idx = p.prior_points
@@ -288,7 +296,7 @@ def reduce_fast(st, U, V, W, gc, gp):
     else:
         S = U - (st.sparse_W(Y) @ st.sparse_W(W).T).toarray()
     yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, q)
-    b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc)
+    b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc).astype(float, copy=False)
     return S, b, Vinv, Y
 
 

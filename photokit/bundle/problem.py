@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ShapeError
+from ..errors import DegenerateConfigurationError, ShapeError, TooFewPointsError
 
 __all__ = ["Problem", "cost"]
 
@@ -113,12 +113,72 @@ class Problem:
                                   else np.asarray(self.prior_param_sigma, float).reshape(k, pc))
         if np.any(self.prior_param_sigma <= 0):
             raise ShapeError("prior_param_sigma must be positive (inf for 'no prior').")
+        if len(self.prior_points) and (np.any(~(self.prior_sigma > 0)) or self.prior_X.shape != self.prior_sigma.shape
+                                       or len(self.prior_X) != len(self.prior_points)):
+            raise ShapeError("weighted control: prior_X and prior_sigma must be (k, 3) for the k prior_points, with "
+                             "positive sigma (use fixed_points for error-free control).")
+        if len(self.prior_points) and (self.prior_points.min() < 0 or self.prior_points.max() >= n_pt):
+            raise ShapeError("prior_points refers to a point that does not exist.")
         self._check_shared(n)
         counts = np.bincount(self.pt_idx, minlength=n_pt)
-        free_unseen = np.flatnonzero((counts == 0) & ~self.fixed_points & ~np.isin(np.arange(n_pt), self.prior_points))
+        has_prior = np.zeros(n_pt, bool)
+        has_prior[self.prior_points] = True
+        free_unseen = np.flatnonzero((counts == 0) & ~self.fixed_points & ~has_prior)
         if free_unseen.size:
             raise ShapeError(f"{free_unseen.size} point(s) have no observation (first: {int(free_unseen[0])}); "
                              "remove them or fix them.")
+
+    def check_determined(self) -> None:
+        """Raise unless every unknown has equations to determine it (called by :func:`~photokit.bundle.solve`).
+
+        An image, shared row or point with fewer observation equations than free unknowns is not
+        determined: its Jacobian columns have fewer rows than columns, and damping would leave it at its
+        initial values while its unknowns still counted in the redundancy.
+
+        Raises
+        ------
+        DegenerateConfigurationError : a free point seen in one image only, an image with fewer
+            equations than free parameters (none at all, or fewer than 3 points), a shared row that no
+            observation uses
+        TooFewPointsError : negative redundancy (more unknowns than equations)
+        """
+        n_img, n_pt = len(self.cameras), len(self.points)
+        counts = np.bincount(self.pt_idx, minlength=n_pt)
+        has_prior = np.zeros(n_pt, bool)
+        has_prior[self.prior_points] = True
+        few = np.flatnonzero((counts == 1) & ~self.fixed_points & ~has_prior)
+        if few.size:
+            raise DegenerateConfigurationError(
+                f"{few.size} free point(s) are seen in one image only (first: point {int(few[0])}): one ray does not "
+                "determine a point (2 equations, 3 unknowns). Remove them (a minimum of two rays), or make them "
+                "control (fixed_points, or prior_points with a sigma).")
+        rows = 2 * np.bincount(self.cam_idx, minlength=n_img)
+        free_img = (~self.fixed_params).sum(axis=1)
+        if len(self.prior_images):
+            np.add.at(rows, self.prior_images, (np.isfinite(self.prior_param_sigma)
+                                                & ~self.fixed_params[self.prior_images]).sum(axis=1))
+        bad = np.flatnonzero(rows < free_img)
+        if bad.size:
+            i = int(bad[0])
+            raise DegenerateConfigurationError(
+                f"{bad.size} image(s) have fewer observation equations than free parameters (first: image {i}, "
+                f"{rows[i]} equation(s) for {free_img[i]} unknowns{', no observation' if rows[i] == 0 else ''}): "
+                "their orientation is not determined and would stay at its initial values. Remove the image, add "
+                "observations (at least 3 points), fix its parameters, or give it a prior (GNSS/INS).")
+        if self.shared.size:
+            ns = len(self.shared)
+            rows_s = 2 * np.bincount(self.shared_idx, minlength=ns)
+            rows_s = rows_s + (np.isfinite(self.prior_shared_sigma) & ~self.fixed_shared).sum(axis=1)
+            free_s = (~self.fixed_shared).sum(axis=1)
+            bad = np.flatnonzero((rows_s == 0) & (free_s > 0))
+            if bad.size:
+                raise DegenerateConfigurationError(
+                    f"shared row {int(bad[0])} (an interior orientation or a rig camera) has no observation: its "
+                    "parameters are not determined. Remove it, fix it (fixed_shared) or give it a prior.")
+        if self.redundancy < 0:
+            raise TooFewPointsError(
+                f"the block has {self.n_unknowns} unknowns but only {self.redundancy + self.n_unknowns} observation "
+                f"equations (redundancy {self.redundancy} < 0): add observations or control, or fix parameters.")
 
     def _check_shared(self, n):
         ps = int(getattr(self.model, "n_shared", 0))

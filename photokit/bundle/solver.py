@@ -226,6 +226,7 @@ def solve(problem: Problem, *, options: SolverOptions | None = None, datum: str 
         raise ShapeError("datum='inner' defines the datum by inner constraints; the problem also has control points "
                          "or priors, which define one too. Choose one: remove the control (free network) or use "
                          "datum=None.")
+    problem.check_determined()
     t0 = time.perf_counter()
     if not problem.shared.size and problem.n_obs and np.any(problem.cam_idx[1:] < problem.cam_idx[:-1]):
         # the same problem with its observations sorted by image (U is then one GEMM per image)
