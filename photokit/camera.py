@@ -32,20 +32,22 @@ With ``xbar = x - xp``, ``ybar = y - yp``, ``r^2 = xbar^2 + ybar^2`` the displac
 
 (Brown's ``k1..k3, p1, p2`` with the ``p3`` factor of the CE597 slides; Schindler's eq. 9 radial
 form ``q2, q4``).  The *same* polynomial is used in two ways in the literature, and a set of
-coefficients means nothing until you know which:
+coefficients means nothing until you know which.  photokit names the two conventions, with the same
+words and signs here, in :class:`photokit.bundle.SelfCalibrationModel` and in chapters 02/06:
 
-* ``model="forward"`` (Schindler eq. 8, OpenCV): the polynomial is evaluated at the *ideal*
-  coordinates and added, ``x_observed = x_ideal + Delta(x_ideal)``.  :func:`distort` is explicit,
-  :func:`undistort` iterates (Newton).
-* ``model="correction"`` (CE597's ``dist_x``, Wolf, most photogrammetric calibration reports):
-  the polynomial is evaluated at the *observed* coordinates and removed,
-  ``x_ideal = x_observed - Delta(x_observed)``.  :func:`undistort` is explicit, :func:`distort`
-  iterates.
+* ``model="forward"`` -- *distort the ideal point* (Schindler eq. 8, OpenCV): the polynomial is
+  evaluated at the *ideal* coordinates and added, ``x_measured = x_ideal + Delta(x_ideal)``.
+  :func:`distort` is explicit, :func:`undistort` iterates (Newton).
+* ``model="correction"`` -- *correct the measured point* (CE597's ``dist_x``, Wolf, most
+  photogrammetric calibration certificates): the polynomial is evaluated at the *measured*
+  coordinates and subtracted, ``x_ideal = x_measured - Delta(x_measured)``.  :func:`undistort` is
+  explicit, :func:`distort` iterates.
 
-The two agree to first order in the coefficients; they differ by ``O(Delta * dDelta/dx)``
-(tested).  Some programs (e.g. Australis-style reports) *add* their correction,
-``x_ideal = x_observed + Delta'``; since ``Delta`` is linear in the coefficients that is
-``model="correction"`` with every coefficient negated.
+With these signs the two agree to first order in the coefficients (the same lens has about the same
+coefficients in both); they differ by ``O(Delta * dDelta/dx)`` (tested).  DBAT and Australis *add*
+their correction, ``x_ideal = x_measured + Delta_DBAT(x_measured)``: that is ``model="correction"``
+with every coefficient negated (``k_i = -K_i``, ``p_i = -P_i``; :func:`photokit.io.read_dbat`
+converts).
 """
 
 from __future__ import annotations
@@ -89,7 +91,10 @@ class Distortion:
     k1, k2, k3 : radial (Brown) coefficients of ``r^2, r^4, r^6``
     p1, p2 : decentering coefficients; ``p3`` the CE597 factor ``(1 + p3 r^2)``
     q2, q4 : Schindler's radial form ``(q2 r^2 + q4 r^4) / r`` (odd powers of r)
-    model : ``"forward"`` or ``"correction"`` -- see the module docstring (the sign question)
+    model : ``"forward"`` (distort the ideal point, ``x_measured = x_ideal + Delta(x_ideal)``) or
+        ``"correction"`` (correct the measured point, ``x_ideal = x_measured - Delta(x_measured)``) --
+        see the module docstring (the sign question; DBAT/Australis coefficients are the correction
+        model's negated)
 
     >>> d = Distortion(k1=1e-5)
     >>> d.is_zero, Distortion().is_zero
@@ -108,7 +113,8 @@ class Distortion:
 
     def __post_init__(self):
         if self.model not in ("forward", "correction"):
-            raise ShapeError(f"Distortion.model must be 'forward' or 'correction', got {self.model!r}.")
+            raise ShapeError(f"Distortion.model must be 'forward' (distort the ideal point) or 'correction' "
+                             f"(correct the measured point), got {self.model!r}.")
         for name in _COEFFS:
             object.__setattr__(self, name, _v.scalar(getattr(self, name), f"Distortion.{name}"))
 

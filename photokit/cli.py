@@ -221,8 +221,7 @@ def _adjust_run(args) -> int:
                if rep.check_differences is not None else []}
         if pj.self_calibration:
             sd = rep.precision.std_shared[0] if rep.precision is not None else np.full(10, np.nan)
-            std = pj.interior_dbat(sd[None, :])
-            std["ppy"] = abs(std["ppy"])
+            std = pj.interior_dbat_std(sd)
             out["interior"] = {k: {"value": v, "std": std[k]} for k, v in pj.interior_dbat(res.shared).items()}
     else:
         problem = read_bal(path)

@@ -21,7 +21,7 @@ orientations", ISPRS Annals V-2-2020.  Symbols as in the paper:
       J_D = D f_P(X') [((R_\nu X + t_\nu)^\top \otimes I_3) D R_\tau \;|\; I_3], \quad
       J_E = D f_P(X') R_\tau R_\nu .
 
-A rig is a different parametrisation of the image poses, not a second bundle (DESIGN.md): CRO-BBA
+A rig is a different parametrisation of the image poses, not a second bundle (docs/ARCHITECTURE.md): CRO-BBA
 is :func:`photokit.bundle.solve` on a :class:`~photokit.bundle.Problem` whose image rows are the
 epochs' reference poses and whose *shared* rows are the relative orientations (the reference
 camera's row is the identity, fixed).  Classical BBA is the same model with the constraint switched
@@ -35,6 +35,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -138,6 +139,19 @@ def cro_blocks(X, g_nu, g_tau=None) -> dict:
     return {"J_C": J_C, "J_D": J_D, "J_E": J_E, "x": Xp[:, :2] / Xp[:, 2:3]}
 
 
+def _rows(index, n_rows: int, what: str) -> np.ndarray:
+    """``index`` as int64 row indices (default: every row), checked against ``n_rows``."""
+    if index is None:
+        return np.arange(n_rows)
+    i = np.asarray(index)
+    if i.ndim != 1 or (i.size and not np.issubdtype(i.dtype, np.integer)):
+        raise ShapeError(f"{what} must be a 1-D array of integer row indices, got shape {i.shape}, dtype {i.dtype}.")
+    i = i.astype(np.int64)
+    if i.size and (i.min() < 0 or i.max() >= n_rows):
+        raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
+    return i
+
+
 # --------------------------------------------------------------------------- the rig
 @dataclass(frozen=True, eq=False)
 class Rig:
@@ -192,27 +206,126 @@ class RigModel:
 
     ``constrained=True`` (CRO-BBA): image rows are the epochs' reference poses ``g_nu``, shared rows
     the relative orientations ``g_tau``; the Jacobian is ``[J_C | J_D]`` and ``J_E`` (``J_A, J_B``
-    for the reference camera, whose ``g_tau`` is the identity).  ``constrained=False`` (BBA): one
-    row ``g_mu`` per image, ``[J_A]`` and ``J_B``; the camera of each image comes from the problem's
-    ``camera_of_image``.  ``f, cx, cy`` are the rig cameras' interior orientations (k,)."""
+    for the reference camera, whose ``g_tau`` is the identity).  An image is the pair (epoch, rig
+    camera): in the :class:`~photokit.bundle.Problem`, ``cam_idx`` is the epoch and ``shared_idx`` the
+    rig camera.  ``constrained=False`` (BBA): one row ``g_mu`` per image, ``[J_A]`` and ``J_B``; the
+    camera of each image comes from the problem's ``camera_of_image``.
+
+    Parameters
+    ----------
+    f, cx, cy : (k,) array_like
+        The rig cameras' interior orientations (pixels).
+    constrained : bool
+        CRO-BBA (shared relative orientations) or classical BBA.
+    """
 
     f: np.ndarray
     cx: np.ndarray
     cy: np.ndarray
     constrained: bool = True
-    n_params: int = 6
-    names: tuple = ("omega", "phi", "kappa", "t1", "t2", "t3")
-    shared_names: tuple = ("alpha", "beta", "gamma", "t1", "t2", "t3")
+    n_params: ClassVar[int] = 6
+    param_names: ClassVar[tuple] = ("omega", "phi", "kappa", "t1", "t2", "t3")
+    param_units: ClassVar[tuple] = ("rad", "rad", "rad", "object unit", "object unit", "object unit")
+    needs_obs: ClassVar[bool] = False
+    indexed: ClassVar[bool] = False
 
     @property
     def n_shared(self) -> int:
+        """6 (the relative orientation ``g_tau``) when constrained, else 0."""
         return 6 if self.constrained else 0
 
     @property
+    def shared_names(self) -> tuple:
+        """``(alpha, beta, gamma, t1, t2, t3)`` when constrained, else ``()``."""
+        return ("alpha", "beta", "gamma", "t1", "t2", "t3") if self.constrained else ()
+
+    @property
+    def shared_units(self) -> tuple:
+        """Units of the shared columns."""
+        return self.param_units if self.constrained else ()
+
+    @property
     def camera_is_shared_idx(self) -> bool:
+        """True when constrained: the shared row of an observation is its rig camera."""
         return self.constrained
 
+    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
+        """Projection centres of images in object space.
+
+        Constrained: image ``j`` is epoch ``index[j]`` seen by rig camera ``shared_index[j]``, pose
+        ``G_mu = G_tau G_nu`` (eq. 1), centre ``-R_mu' t_mu = C_nu + R_nu' c_tau`` with the epoch's
+        reference centre ``C_nu = -R_nu' t_nu`` and the rig camera's centre ``c_tau = -R_tau' t_tau``
+        in the reference frame.  Unconstrained: ``-R_mu' t_mu`` of the image rows.
+
+        Parameters
+        ----------
+        params : (n_rows, 6) array_like
+            Image rows (epochs when constrained).
+        shared : (k, 6) array_like
+            The relative orientations (required when constrained).
+        index : (n,) int array_like, optional
+            The row of ``params`` of each image (default: every row).
+        shared_index : (n,) int array_like, optional
+            The rig camera of each image (may be omitted when ``shared`` has one row).
+
+        Returns
+        -------
+        (n, 3) ndarray
+
+        Raises
+        ------
+        ShapeError
+            If the arrays have the wrong shape, an index refers to a missing row, or a constrained rig
+            is asked for centres without its relative orientations or the rig camera of each image.
+        """
+        g = np.asarray(params, float)
+        if g.ndim != 2 or g.shape[1] != 6:
+            raise ShapeError(f"params must be (n, 6) pose rows, got {g.shape}.")
+        i = _rows(index, len(g), "index")
+        Rn, tn = pose_matrix(g[i])
+        C = -np.einsum("nji,nj->ni", Rn, tn)
+        if not self.constrained:
+            return C
+        if shared is None:
+            raise ShapeError("a constrained rig image's centre depends on its rig camera: pass shared= (the "
+                             "relative orientations, Problem.shared) and shared_index= (Problem.shared_idx).")
+        sh = np.asarray(shared, float)
+        if sh.ndim != 2 or sh.shape[1] != 6:
+            raise ShapeError(f"shared must be (k, 6) relative orientations, got {sh.shape}.")
+        if shared_index is None:
+            if len(sh) != 1:
+                raise ShapeError("give shared_index= (the rig camera of each image) to pick the relative orientation.")
+            shared_index = np.zeros(len(i), np.int64)
+        j = _rows(shared_index, len(sh), "shared_index")
+        if j.shape != i.shape:
+            raise ShapeError(f"shared_index must have one entry per image ({len(i)}), got {j.shape}.")
+        c_tau = centres(sh)[j]
+        return C + np.einsum("nji,nj->ni", Rn, c_tau)
+
     def evaluate(self, cam, X, *, shared=None, camera=None, jacobians: bool = True):
+        """Predictions and Jacobians (eqs. 4-8).
+
+        Parameters
+        ----------
+        cam : (N, 6) ndarray
+            The image row of each observation (its epoch's ``g_nu`` when constrained).
+        X : (N, 3) ndarray
+            The point of each observation.
+        shared : (N, 6) ndarray, optional
+            The relative orientation ``g_tau`` of each observation (constrained).
+        camera : (N,) int ndarray, optional
+            The rig camera of each observation (its interior orientation); all 0 by default.
+        jacobians : bool
+            Also return the Jacobians.
+
+        Returns
+        -------
+        uv : (N, 2) ndarray
+        J : (N, 2, 6) or (N, 2, 12) ndarray or None
+            ``J_A`` (unconstrained) or ``[J_C | J_D]`` (constrained).
+        J_X : (N, 2, 3) ndarray or None
+            ``J_B`` or ``J_E``.
+        """
         n = len(X)
         k = np.zeros(n, int) if camera is None else camera
         f = np.asarray(self.f, float)[k]

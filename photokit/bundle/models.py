@@ -2,9 +2,11 @@ r"""Camera models of the bundle: residuals and Jacobian blocks for a batch of ob
 
 A model maps, for every observation ``o``, the camera-side parameters (one row of ``cam``) and the
 object point to predicted image coordinates, and returns the derivatives with respect to both --
-vectorised over all observations, no Python loop.  Only the rotation's ``D R`` and the interior
-block change between models (DESIGN: the camera model is pluggable by its rotation
-parametrisation and interior model).
+vectorised over all observations, no Python loop.  Every model implements one explicit interface,
+:class:`CameraModel` (a :class:`typing.Protocol`): its parameter counts, names and units, the flags
+that say which arguments :meth:`~CameraModel.evaluate` takes, the predictions with their Jacobians
+and the projection centres in object space.  Only the rotation's ``D R`` and the interior block
+change between models.
 
 * :class:`BALModel` -- Bundle Adjustment in the Large: ``P = R(w) X + t``, ``p = -P[:2] / P[2]``,
   ``uv = f (1 + k1 |p|^2 + k2 |p|^4) p``; nine parameters per camera ``(w, t, f, k1, k2)``.
@@ -14,17 +16,137 @@ parametrisation and interior model).
 * :class:`SelfCalibrationModel` -- collinearity with the interior orientation, affinity and Brown
   distortion as *shared* rows, one per camera (self-calibration; fixed rows give a known, distorted
   camera).
+* :class:`photokit.rig.RigModel` -- the pinhole cameras of a rig (chapter 08), the relative
+  orientations as shared rows.
+
+Distortion vocabulary (the same as :mod:`photokit.camera`): with ``Delta`` Brown's offset,
+``model="forward"`` *distorts the ideal point*, ``x_measured = x_ideal + Delta(x_ideal)``;
+``model="correction"`` *corrects the measured point*, ``x_ideal = x_measured - Delta(x_measured)``.
+The same coefficients describe (to first order) the same lens in both.  DBAT and Australis write the
+correction with the other sign, ``x_ideal = x_measured + Delta(x_measured)``: their ``K1..K3, P1,
+P2`` are photokit's correction coefficients negated (:mod:`photokit.io.dbat` converts).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import ShapeError
 from ..rotation import euler_jacobian, euler_to_matrix, opk_jacobian, opk_to_matrix, rotvec_to_matrix
 
-__all__ = ["BALModel", "CollinearityModel", "SelfCalibrationModel", "INTERIOR_NAMES", "rotvec_point_jacobian"]
+__all__ = ["CameraModel", "BALModel", "CollinearityModel", "SelfCalibrationModel", "INTERIOR_NAMES",
+           "INTERIOR_UNITS", "DISTORTION_MODELS", "rotvec_point_jacobian"]
+
+#: The two distortion conventions, as in :class:`photokit.camera.Distortion`: ``"forward"``
+#: distorts the ideal point, ``"correction"`` corrects the measured point (see the module docstring).
+DISTORTION_MODELS = ("forward", "correction")
+
+
+@runtime_checkable
+class CameraModel(Protocol):
+    """The interface every camera model of the bundle implements.
+
+    Attributes
+    ----------
+    n_params : int
+        Parameters per row of ``Problem.cameras`` (one row per image, or per epoch for a rig).
+    n_shared : int
+        Parameters per shared row (``Problem.shared``: interior orientations, rig relative
+        orientations); 0 for a model without shared rows.
+    param_names, shared_names : tuple of str
+        Names of the columns of an image row and of a shared row (``()`` when ``n_shared == 0``).
+    param_units, shared_units : tuple of str
+        Their units (``"rad"``, ``"object unit"``, ``"image unit^-2"``, ``"1"`` for dimensionless...).
+    needs_obs : bool
+        :meth:`evaluate` takes the observations, ``obs=`` (a model residual formed in the ideal frame).
+    indexed : bool
+        :meth:`evaluate` takes the table of image rows and ``index=`` (the row of each observation)
+        instead of one gathered row per observation.
+    camera_is_shared_idx : bool
+        The shared row of an observation names its camera (a rig: ``camera=`` is ``shared_idx``, and an
+        image is the pair (row of ``cameras``, row of ``shared``)); otherwise ``camera=`` comes from the
+        problem's ``camera_of_image``.
+    """
+
+    n_params: int
+    n_shared: int
+    param_names: tuple
+    shared_names: tuple
+    param_units: tuple
+    shared_units: tuple
+    needs_obs: bool
+    indexed: bool
+    camera_is_shared_idx: bool
+
+    def evaluate(self, cam, X, *, jacobians: bool = True, **kwargs) -> tuple:
+        """Predicted image coordinates and their Jacobians.
+
+        Parameters
+        ----------
+        cam : (N, n_params) ndarray
+            The image row of each observation (the table of rows with ``index=`` if ``indexed``).
+        X : (N, 3) ndarray
+            The object point of each observation.
+        jacobians : bool
+            Also return the Jacobians.
+        **kwargs
+            ``shared=`` (N, n_shared) rows, ``obs=``, ``camera=``, ``index=`` as the flags say.
+
+        Returns
+        -------
+        uv : (N, 2) ndarray
+            Predictions (the residual is ``obs - uv``).
+        J_cam : (N, 2, n_params + n_shared) ndarray or None
+            Derivatives with respect to the image row, then the shared row.
+        J_X : (N, 2, 3) ndarray or None
+            Derivatives with respect to the point.
+        """
+
+    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
+        """Projection centres in object space.
+
+        Parameters
+        ----------
+        params : (n_rows, n_params) ndarray
+            Image rows (``Problem.cameras``).
+        shared : (n_shared_rows, n_shared) ndarray, optional
+            Shared rows (needed when the centre depends on them: a rig).
+        index, shared_index : (n,) int ndarray, optional
+            The image row and shared row of each requested centre (default: every image row).
+
+        Returns
+        -------
+        (n, 3) ndarray
+        """
+
+
+def _table(params, n_params, what="params"):
+    a = np.asarray(params, float)
+    if a.ndim != 2 or a.shape[1] != n_params:
+        raise ShapeError(f"{what} must be (n, {n_params}) for this model, got {a.shape}.")
+    return a
+
+
+def _index(index, n_rows, what="index"):
+    """``index`` as int64 (default ``arange(n_rows)``), checked against ``n_rows``."""
+    if index is None:
+        return np.arange(n_rows)
+    i = np.asarray(index)
+    if i.ndim != 1 or (i.size and not np.issubdtype(i.dtype, np.integer)):
+        raise ShapeError(f"{what} must be a 1-D array of integer row indices, got shape {i.shape}, dtype {i.dtype}.")
+    i = i.astype(np.int64)
+    if i.size and (i.min() < 0 or i.max() >= n_rows):
+        raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
+    return i
+
+
+def _rows_of(params, n_params, index):
+    """The image rows ``params[index]`` (every row by default), validated."""
+    t = _table(params, n_params)
+    return t[_index(index, len(t))]
 
 
 def _right_jacobian(w):
@@ -39,8 +161,24 @@ def _right_jacobian(w):
 
 
 def rotvec_point_jacobian(w, X, R=None):
-    """``d (R(w) X) / d w`` for batches ``w, X`` (N, 3): ``-R [X]x J_r(w)`` with the right Jacobian
-    ``J_r = I - (1 - cos a)/a^2 [w]x + (a - sin a)/a^3 [w]x^2`` (``-[X]x`` at ``w = 0``)."""
+    """Derivative of a rotated point with respect to the rotation vector.
+
+    ``d (R(w) X) / d w = -R [X]x J_r(w)`` with the right Jacobian
+    ``J_r = I - (1 - cos a)/a^2 [w]x + (a - sin a)/a^3 [w]x^2`` (``-[X]x`` at ``w = 0``).
+
+    Parameters
+    ----------
+    w : (N, 3) array_like
+        Rotation vectors (radians).
+    X : (N, 3) array_like
+        Points.
+    R : (N, 3, 3) ndarray, optional
+        ``rotvec_to_matrix(w)`` if already computed.
+
+    Returns
+    -------
+    (N, 3, 3) ndarray
+    """
     w = np.asarray(w, float)
     X = np.asarray(X, float)
     R = rotvec_to_matrix(w) if R is None else R
@@ -63,30 +201,77 @@ def _rotation(rotation, a):
         return euler_to_matrix(a[:, 0], a[:, 1], a[:, 2]), euler_jacobian(a[:, 0], a[:, 1], a[:, 2])
     if rotation == "axis-angle":
         return rotvec_to_matrix(a), None
-    raise ValueError(f"rotation must be 'opk', 'euler' or 'axis-angle', got {rotation!r}")
+    raise ShapeError(f"rotation must be 'opk', 'euler' or 'axis-angle', got {rotation!r}.")
 
 
 _POSE_NAMES = {"opk": ("omega", "phi", "kappa"), "euler": ("omega", "phi", "kappa"), "axis-angle": ("r1", "r2", "r3")}
+_POSE_UNITS = ("rad", "rad", "rad", "object unit", "object unit", "object unit")
 
 
 @dataclass(frozen=True)
 class BALModel:
-    """The BAL camera: parameters ``(w1, w2, w3, t1, t2, t3, f, k1, k2)`` per camera."""
+    """The BAL camera (Bundle Adjustment in the Large), parameters ``(w1, w2, w3, t1, t2, t3, f, k1, k2)``.
 
-    n_params: int = 9
-    names: tuple = ("w1", "w2", "w3", "t1", "t2", "t3", "f", "k1", "k2")
+    ``P = R(w) X + t`` (``w`` a rotation vector), ``p = -P[:2] / P[2]``,
+    ``uv = f (1 + k1 |p|^2 + k2 |p|^4) p`` in pixels.  No shared rows.
+
+    Attributes
+    ----------
+    n_params : int
+        9.
+    param_names, param_units : tuple of str
+        ``w1..t3, f, k1, k2``; the radial coefficients are dimensionless (``p`` is normalised).
+    indexed : bool
+        True: :meth:`evaluate` takes the camera table and ``index`` (rotations once per camera).
+    """
+
+    n_params: ClassVar[int] = 9
+    n_shared: ClassVar[int] = 0
+    param_names: ClassVar[tuple] = ("w1", "w2", "w3", "t1", "t2", "t3", "f", "k1", "k2")
+    param_units: ClassVar[tuple] = (*_POSE_UNITS, "pixel", "1", "1")
+    shared_names: ClassVar[tuple] = ()
+    shared_units: ClassVar[tuple] = ()
+    needs_obs: ClassVar[bool] = False
+    indexed: ClassVar[bool] = True
+    camera_is_shared_idx: ClassVar[bool] = False
 
     def predict(self, cam, X):
-        """Predicted pixel coordinates ``(N, 2)``."""
-        return self.evaluate(cam, X, jacobians=False)[0]
+        """Predicted pixel coordinates.
 
-    #: :meth:`evaluate` takes the camera table and an index (rotations once per camera)
-    indexed: bool = True
+        Parameters
+        ----------
+        cam : (N, 9) ndarray
+            Camera row of each observation.
+        X : (N, 3) ndarray
+            Points.
+
+        Returns
+        -------
+        (N, 2) ndarray
+        """
+        return self.evaluate(np.asarray(cam, float), np.asarray(X, float), jacobians=False)[0]
 
     def evaluate(self, cam, X, *, jacobians: bool = True, index=None):
-        """``(uv, J_cam, J_X)`` for camera rows ``cam`` (N, 9) and points ``X`` (N, 3); with
-        ``index`` (N,), ``cam`` is the table of cameras (n_cameras, 9) and observation ``o`` uses
-        row ``index[o]`` (the rotation and its Jacobian are then computed once per camera)."""
+        """Predictions and Jacobians.
+
+        Parameters
+        ----------
+        cam : (N, 9) or (n_cameras, 9) ndarray
+            Camera rows, one per observation; with ``index``, the table of cameras.
+        X : (N, 3) ndarray
+            The point of each observation.
+        jacobians : bool
+            Also return the Jacobians.
+        index : (N,) int ndarray, optional
+            The camera of each observation (rotations and their Jacobians are then computed once per
+            camera).
+
+        Returns
+        -------
+        uv : (N, 2) ndarray
+        J_cam : (N, 2, 9) ndarray or None
+        J_X : (N, 2, 3) ndarray or None
+        """
         table = cam
         Rt = rotvec_to_matrix(table[:, 0:3])
         if index is None:
@@ -121,6 +306,32 @@ class BALModel:
         Jc[:, :, 7] = (f * q)[:, None] * p
         Jc[:, :, 8] = (f * q * q)[:, None] * p
         return uv, Jc, JX
+
+    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
+        """Projection centres ``C = -R(w)' t``.
+
+        Parameters
+        ----------
+        params : (n_cameras, 9) array_like
+            Camera rows.
+        shared : None
+            BAL has no shared rows (ignored).
+        index : (n,) int array_like, optional
+            The camera of each requested centre (default: every camera).
+        shared_index : ignored
+
+        Returns
+        -------
+        (n, 3) ndarray
+
+        Raises
+        ------
+        ShapeError
+            If ``params`` is not ``(n, 9)`` or ``index`` refers to a missing camera.
+        """
+        rows = _rows_of(params, self.n_params, index)
+        R = rotvec_to_matrix(rows[:, 0:3])
+        return -np.einsum("nji,nj->ni", R, rows[:, 3:6])
 
 
 def _collinearity(rotation, cam, X, c, jacobians=True):
@@ -157,32 +368,103 @@ class CollinearityModel:
 
     Parameters per image: ``(a1, a2, a3, X0, Y0, Z0)`` with ``M = opk_to_matrix(a)`` (``"opk"``),
     ``euler_to_matrix(a)`` (``"euler"``) or ``rotvec_to_matrix(a)`` (``"axis-angle"``, a rotation
-    vector; no gimbal lock).  Only ``D R`` changes between them.  ``c, xp, yp`` are ``(n_cameras,)`` arrays; each
-    observation names its camera through ``camera_of_image``.
+    vector; no gimbal lock).  Only ``D R`` changes between them.  Each observation names its camera
+    through the problem's ``camera_of_image``.  No shared rows.
+
+    Parameters
+    ----------
+    c, xp, yp : (n_cameras,) array_like
+        Principal distance and principal point of each camera (image units).
+    rotation : {"opk", "euler", "axis-angle"}
+        The rotation parametrisation.
+
+    Raises
+    ------
+    ShapeError
+        If ``rotation`` is unknown or ``c, xp, yp`` are not 1-D arrays of one length.
     """
 
     c: np.ndarray
     xp: np.ndarray
     yp: np.ndarray
     rotation: str = "opk"
-    n_params: int = 6
+    n_params: ClassVar[int] = 6
+    n_shared: ClassVar[int] = 0
+    param_units: ClassVar[tuple] = _POSE_UNITS
+    shared_names: ClassVar[tuple] = ()
+    shared_units: ClassVar[tuple] = ()
+    needs_obs: ClassVar[bool] = False
+    indexed: ClassVar[bool] = False
+    camera_is_shared_idx: ClassVar[bool] = False
+
+    def __post_init__(self):
+        _rotation(self.rotation, np.zeros((1, 3)))
+        sizes = {np.shape(np.atleast_1d(getattr(self, n))) for n in ("c", "xp", "yp")}
+        if len(sizes) != 1 or len(next(iter(sizes))) != 1:
+            raise ShapeError("CollinearityModel: c, xp and yp must be 1-D arrays with one entry per camera.")
 
     @property
-    def names(self):
-        a = ("r1", "r2", "r3") if self.rotation == "axis-angle" else ("omega", "phi", "kappa")
-        return (*a, "X0", "Y0", "Z0")
+    def param_names(self) -> tuple:
+        """``(omega, phi, kappa, X0, Y0, Z0)`` (``r1, r2, r3`` for the rotation vector)."""
+        return (*_POSE_NAMES[self.rotation], "X0", "Y0", "Z0")
 
     def evaluate(self, cam, X, *, camera=None, jacobians: bool = True):
-        """``(xy, J_pose, J_X)`` for image rows ``cam`` (N, 6), points ``X`` (N, 3) and the camera
-        index of each observation ``camera`` (N,) (all 0 by default)."""
+        """Predictions and Jacobians.
+
+        Parameters
+        ----------
+        cam : (N, 6) ndarray
+            The image row of each observation.
+        X : (N, 3) ndarray
+            The point of each observation.
+        camera : (N,) int ndarray, optional
+            The camera (interior orientation) of each observation; all 0 by default.
+        jacobians : bool
+            Also return the Jacobians.
+
+        Returns
+        -------
+        xy : (N, 2) ndarray
+        J_pose : (N, 2, 6) ndarray or None
+        J_X : (N, 2, 3) ndarray or None
+        """
         n = len(X)
         k = np.zeros(n, int) if camera is None else camera
-        c, xp, yp = np.asarray(self.c, float)[k], np.asarray(self.xp, float)[k], np.asarray(self.yp, float)[k]
+        c = np.atleast_1d(np.asarray(self.c, float))[k]
+        xp, yp = np.atleast_1d(np.asarray(self.xp, float))[k], np.atleast_1d(np.asarray(self.yp, float))[k]
         xi, Jc, JX, _ = _collinearity(self.rotation, cam, X, c, jacobians)
         return xi + np.column_stack([xp, yp]), Jc, JX
 
+    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
+        """Projection centres: the ``X0`` columns of the image rows.
 
+        Parameters
+        ----------
+        params : (n_images, 6) array_like
+            Image rows.
+        shared : ignored
+            The model has no shared rows.
+        index : (n,) int array_like, optional
+            The image of each requested centre (default: every image).
+        shared_index : ignored
+
+        Returns
+        -------
+        (n, 3) ndarray
+
+        Raises
+        ------
+        ShapeError
+            If ``params`` is not ``(n, 6)`` or ``index`` refers to a missing image.
+        """
+        return _rows_of(params, self.n_params, index)[:, 3:6].copy()
+
+
+#: The columns of a :class:`SelfCalibrationModel` shared row.
 INTERIOR_NAMES = ("c", "xp", "yp", "aspect", "skew", "k1", "k2", "k3", "p1", "p2")
+#: Their units, with ``x`` in image units (mm): ``k_i`` multiplies ``xbar r^(2i)``, ``p_i`` ``r^2``.
+INTERIOR_UNITS = ("image unit", "image unit", "image unit", "1", "1", "image unit^-2", "image unit^-4",
+                  "image unit^-6", "image unit^-1", "image unit^-1")
 
 
 def _brown(xb, yb, k1, k2, k3, p1, p2):
@@ -215,55 +497,110 @@ class SelfCalibrationModel:
     calibration"; the DBAT/Australis camera).
 
     Image rows: ``(a1, a2, a3, X0, Y0, Z0)`` as in :class:`CollinearityModel`.  Shared rows, one per
-    camera: :data:`INTERIOR_NAMES` = ``(c, xp, yp, aspect, skew, k1, k2, k3, p1, p2)``.  Observations
-    ``m`` are image coordinates in the measurement frame (e.g. ``(u, -v) * pixel size``, y up); the
-    principal point ``(xp, yp)`` is in that frame and
+    camera: :data:`INTERIOR_NAMES` = ``(c, xp, yp, aspect, skew, k1, k2, k3, p1, p2)`` (units
+    :data:`INTERIOR_UNITS`).  Observations ``m`` are image coordinates in the measurement frame (e.g.
+    ``(u, -v) * pixel size``, y up); the principal point ``(xp, yp)`` is in that frame and
 
     ``xbar = (1 + aspect)(m_x - xp) + skew (m_y - yp)``,  ``ybar = m_y - yp``.
 
-    ``model="correction"`` (DBAT's backward model): the measured point is corrected,
-    ``x_ideal = xbar + Delta(xbar)``, and the residual is ``x_ideal - (-c U/W, -c V/W)`` in the ideal
-    frame (the Brown/DBAT formulation; sigmas are taken in that frame).  ``model="forward"``: the
-    ideal point is distorted, ``xd = xi + Delta(xi)``, and mapped back to the measurement frame,
-    the residual is ``m - m_predicted``.  ``Delta`` is Brown's radial (k1..k3) and decentering (p1,
-    p2) offset as in :func:`photokit.camera.distortion_offset`.
+    ``Delta`` is Brown's radial (k1..k3) and decentering (p1, p2) offset of
+    :func:`photokit.camera.distortion_offset`, and the two conventions are those of
+    :class:`photokit.camera.Distortion`, with the same signs:
+
+    * ``model="correction"`` -- *correct the measured point*: ``x_ideal = xbar - Delta(xbar)``, and the
+      residual is ``x_ideal - (-c U/W, -c V/W)`` in the ideal frame (the Brown/DBAT formulation;
+      sigmas are taken in that frame).  DBAT and Australis *add* their correction,
+      ``x_ideal = xbar + Delta_DBAT(xbar)``: their ``K1..K3, P1, P2`` are these ``k1..k3, p1, p2``
+      negated (:func:`photokit.io.read_dbat` converts both ways).
+    * ``model="forward"`` -- *distort the ideal point*: ``xd = xi + Delta(xi)``, mapped back to the
+      measurement frame; the residual is ``m - m_predicted``.
+
+    With ``aspect = skew = 0`` both give the image points of :func:`photokit.collinearity.project`
+    with ``photokit.camera.Distortion(k1, k2, k3, p1, p2, model=...)`` (tested).
+
+    Parameters
+    ----------
+    rotation : {"opk", "euler", "axis-angle"}
+        The rotation parametrisation of the image rows.
+    model : {"correction", "forward"}
+        The distortion convention (above).
+
+    Raises
+    ------
+    ShapeError
+        If ``rotation`` or ``model`` is not one of the names above.
     """
 
     rotation: str = "opk"
     model: str = "correction"
-    n_params: int = 6
-    n_shared: int = 10
-    needs_obs: bool = True
+    n_params: ClassVar[int] = 6
+    n_shared: ClassVar[int] = 10
+    param_units: ClassVar[tuple] = _POSE_UNITS
+    shared_names: ClassVar[tuple] = INTERIOR_NAMES
+    shared_units: ClassVar[tuple] = INTERIOR_UNITS
+    needs_obs: ClassVar[bool] = True
+    indexed: ClassVar[bool] = False
+    camera_is_shared_idx: ClassVar[bool] = False
 
     def __post_init__(self):
-        if self.model not in ("correction", "forward"):
-            raise ValueError(f"model must be 'correction' or 'forward', got {self.model!r}")
+        if self.model not in DISTORTION_MODELS:
+            raise ShapeError(f"SelfCalibrationModel.model must be 'forward' (distort the ideal point) or "
+                             f"'correction' (correct the measured point), got {self.model!r}.")
         _rotation(self.rotation, np.zeros((1, 3)))
 
     @property
-    def names(self):
+    def param_names(self) -> tuple:
+        """``(omega, phi, kappa, X0, Y0, Z0)`` (``r1, r2, r3`` for the rotation vector)."""
         return (*_POSE_NAMES[self.rotation], "X0", "Y0", "Z0")
 
-    shared_names = INTERIOR_NAMES
-
     def evaluate(self, cam, X, *, shared, obs=None, camera=None, jacobians: bool = True):
-        """``(uv, J, J_X)``: ``J`` (N, 2, 16) has the image columns then the interior columns."""
+        """Predictions and Jacobians.
+
+        Parameters
+        ----------
+        cam : (N, 6) ndarray
+            The image row of each observation.
+        X : (N, 3) ndarray
+            The point of each observation.
+        shared : (N, 10) ndarray
+            The interior row of each observation (:data:`INTERIOR_NAMES`).
+        obs : (N, 2) ndarray
+            The observations (measurement frame); needed by the correction model, whose residual is
+            formed in the ideal frame (``obs - uv`` is that residual).
+        camera : ignored
+            The camera is given by ``shared``.
+        jacobians : bool
+            Also return the Jacobians.
+
+        Returns
+        -------
+        uv : (N, 2) ndarray
+        J : (N, 2, 16) ndarray or None
+            The six image columns, then the ten interior columns.
+        J_X : (N, 2, 3) ndarray or None
+
+        Raises
+        ------
+        ShapeError
+            If the correction model is evaluated without ``obs``.
+        """
         n = len(X)
         c, xp, yp, asp, skw, k1, k2, k3, p1, p2 = shared.T
         # ideal coordinates relative to the principal point, and their derivatives
         xi, Jpose, JXi, dxi_dc = _collinearity(self.rotation, cam, X, c, jacobians)
         if self.model == "correction":
             if obs is None:
-                raise ValueError("the correction model needs the observations (obs=...)")
+                raise ShapeError("the correction model forms its residual from the observations: pass obs=... "
+                                 "(Problem.evaluate does).")
             ex, ey = obs[:, 0] - xp, obs[:, 1] - yp
             xb = (1 + asp) * ex + skw * ey
             yb = ey
             dl, Jd, Cd = _brown(xb, yb, k1, k2, k3, p1, p2)
-            xid = np.column_stack([xb, yb]) + dl
+            xid = np.column_stack([xb, yb]) - dl  # correct the measured point
             uv = obs - (xid - xi)  # residual obs - uv = x_ideal(obs) - x_projected
             if not jacobians:
                 return uv, None, None
-            Gm = np.eye(2) + Jd  # d x_ideal / d xbar
+            Gm = np.eye(2) - Jd  # d x_ideal / d xbar
             dxb = np.zeros((n, 2, 4))  # d xbar / d (xp, yp, aspect, skew)
             dxb[:, 0, 0] = -(1 + asp)
             dxb[:, 0, 1] = -skw
@@ -274,7 +611,7 @@ class SelfCalibrationModel:
             Jc[:, :, 0:6] = Jpose
             Jc[:, :, 6] = dxi_dc
             Jc[:, :, 7:11] = -(Gm @ dxb)
-            Jc[:, :, 11:16] = -Cd
+            Jc[:, :, 11:16] = Cd
             return uv, Jc, JXi
         # forward: distort the ideal point, map it back to the measurement frame
         dl, Jd, Cd = _brown(xi[:, 0], xi[:, 1], k1, k2, k3, p1, p2)
@@ -299,3 +636,27 @@ class SelfCalibrationModel:
         Jc[:, 0, 10] = -xd[:, 1] / a1
         Jc[:, :, 11:16] = B @ Cd
         return uv, Jc, BG @ JXi
+
+    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
+        """Projection centres: the ``X0`` columns of the image rows (the interior does not move them).
+
+        Parameters
+        ----------
+        params : (n_images, 6) array_like
+            Image rows.
+        shared : ignored
+            Interior rows do not change the centre.
+        index : (n,) int array_like, optional
+            The image of each requested centre (default: every image).
+        shared_index : ignored
+
+        Returns
+        -------
+        (n, 3) ndarray
+
+        Raises
+        ------
+        ShapeError
+            If ``params`` is not ``(n, 6)`` or ``index`` refers to a missing image.
+        """
+        return _rows_of(params, self.n_params, index)[:, 3:6].copy()

@@ -16,6 +16,14 @@ from ..errors import DegenerateConfigurationError, ShapeError, TooFewPointsError
 __all__ = ["Problem", "cost"]
 
 
+def _shaped(a, dtype, shape, name, what):
+    a = np.asarray(a, dtype)
+    if a.size != int(np.prod(shape)):
+        raise ShapeError(f"{name} must be {what} = {shape} for this problem, got shape {a.shape} (after changing "
+                         "cameras or points with replace(), give the matching masks too).")
+    return a.reshape(shape)
+
+
 @dataclass
 class Problem:
     """A bundle problem.
@@ -76,6 +84,11 @@ class Problem:
     prior_shared_sigma: np.ndarray | None = None
 
     def __post_init__(self):
+        from .models import CameraModel
+
+        if not isinstance(self.model, CameraModel):
+            raise ShapeError(f"model must implement photokit.bundle.models.CameraModel (n_params, n_shared, names, "
+                             f"units, evaluate, centres); got {type(self.model).__name__}.")
         self.cameras = np.array(self.cameras, dtype=float)
         self.points = np.array(self.points, dtype=float)
         self.cam_idx = np.asarray(self.cam_idx, dtype=np.int64)
@@ -99,9 +112,9 @@ class Problem:
         if np.any(~(self.sigma > 0)):
             raise ShapeError("sigma must be positive (and finite) for every observation.")
         self.fixed_params = (np.zeros((n_img, pc), bool) if self.fixed_params is None
-                             else np.asarray(self.fixed_params, bool).reshape(n_img, pc))
+                             else _shaped(self.fixed_params, bool, (n_img, pc), "fixed_params", "(n_images, n_params)"))
         self.fixed_points = (np.zeros(n_pt, bool) if self.fixed_points is None
-                             else np.asarray(self.fixed_points, bool).reshape(n_pt))
+                             else _shaped(self.fixed_points, bool, (n_pt,), "fixed_points", "(n_points,)"))
         self.prior_points = np.asarray(self.prior_points, dtype=np.int64).reshape(-1)
         self.prior_X = np.asarray(self.prior_X, float).reshape(-1, 3)
         self.prior_sigma = np.asarray(self.prior_sigma, float).reshape(-1, 3)
@@ -181,7 +194,7 @@ class Problem:
                 f"equations (redundancy {self.redundancy} < 0): add observations or control, or fix parameters.")
 
     def _check_shared(self, n):
-        ps = int(getattr(self.model, "n_shared", 0))
+        ps = int(self.model.n_shared)
         if ps == 0:
             if self.shared is not None and np.size(self.shared):
                 raise ShapeError("this model has no shared parameters; leave shared=None.")
@@ -249,14 +262,15 @@ class Problem:
         kw = {}
         if self.camera_of_image is not None:
             kw["camera"] = np.asarray(self.camera_of_image)[self.cam_idx]
-        if getattr(self.model, "n_shared", 0):
+        m = self.model
+        if m.n_shared:
             shared = self.shared if shared is None else shared
             kw["shared"] = shared[self.shared_idx]
-            if getattr(self.model, "camera_is_shared_idx", False):  # a rig: the shared row names the camera
+            if m.camera_is_shared_idx:  # a rig: the shared row names the camera
                 kw["camera"] = self.shared_idx
-        if getattr(self.model, "needs_obs", False):
+        if m.needs_obs:
             kw["obs"] = self.obs
-        if getattr(self.model, "indexed", False):  # the model gathers per camera itself
+        if m.indexed:  # the model gathers per camera itself
             return self.model.evaluate(cameras, points[self.pt_idx], jacobians=jacobians, index=self.cam_idx, **kw)
         return self.model.evaluate(cameras[self.cam_idx], points[self.pt_idx], jacobians=jacobians, **kw)
 

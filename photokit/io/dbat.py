@@ -12,7 +12,10 @@ A self-calibration project (``estimate_interior`` not empty, e.g. the camera-cal
 read with :class:`~photokit.bundle.SelfCalibrationModel`: the observations in the measurement frame
 ``(u s, -v s)``, one shared interior row ``(c, xp, yp, aspect, skew, k1, k2, k3, p1, p2)`` started from
 the nominal values, DBAT's ``ppy`` being ``-yp`` of that frame, the parameters not listed in
-``estimate_interior`` fixed.  Initial poses come from resections with the nominal camera.
+``estimate_interior`` fixed.  Distortion: DBAT's correction model *adds* its correction,
+``x_ideal = xbar + Delta_DBAT(xbar)``, photokit's ``model="correction"`` subtracts it
+(``x_ideal = xbar - Delta(xbar)``, as :mod:`photokit.camera`), so ``k1..k3, p1, p2 = -(K1..K3, P1, P2)``;
+:meth:`DBATProject.interior_dbat` converts back.  Initial poses come from resections with the nominal camera.
 """
 
 from __future__ import annotations
@@ -52,12 +55,34 @@ class DBATProject:
     self_calibration: bool = False
 
     def interior_dbat(self, shared=None) -> dict:
-        """The interior orientation in DBAT's terms (``c, ppx, ppy, aspect, skew, K1..K3, P1, P2``)
+        """The interior orientation in DBAT's terms and signs (``c, ppx, ppy, aspect, skew, K1..K3, P1, P2``)
         from shared row 0 of a self-calibration (``shared``: adjusted rows; default the initial)."""
         row = np.asarray(self.problem.shared if shared is None else shared)[0]
         d = dict(zip(INTERIOR_NAMES, row.tolist(), strict=True))
+        # DBAT adds its correction (x_ideal = xbar + Delta_DBAT): its K, P are photokit's negated
         return {"c": d["c"], "ppx": d["xp"], "ppy": -d["yp"], "aspect": d["aspect"], "skew": d["skew"],
-                "K1": d["k1"], "K2": d["k2"], "K3": d["k3"], "P1": d["p1"], "P2": d["p2"]}
+                "K1": -d["k1"], "K2": -d["k2"], "K3": -d["k3"], "P1": -d["p1"], "P2": -d["p2"]}
+
+    def interior_dbat_std(self, std) -> dict:
+        """Standard deviations of the interior orientation under DBAT's names (all positive).
+
+        Parameters
+        ----------
+        std : (10,) array_like
+            Standard deviations of a shared row (``Precision.std_shared[0]``), in the order of
+            :data:`photokit.bundle.INTERIOR_NAMES`.
+
+        Returns
+        -------
+        dict
+            ``c, ppx, ppy, aspect, skew, K1..K3, P1, P2`` -> standard deviation (the sign changes of
+            :meth:`interior_dbat` do not apply to a standard deviation).
+        """
+        sd = np.abs(np.asarray(std, float).reshape(-1))
+        if sd.shape != (len(INTERIOR_NAMES),):
+            raise ShapeError(f"std must hold the {len(INTERIOR_NAMES)} standard deviations of an interior row, "
+                             f"got shape {np.shape(std)}.")
+        return {k: float(abs(v)) for k, v in self.interior_dbat(sd[None, :]).items()}
 
 
 def _table(path: Path) -> np.ndarray:
@@ -175,7 +200,10 @@ def read_dbat(folder) -> DBATProject:
         K = list(cam.get("K", [0, 0, 0])) + [0.0] * 3
         P = list(cam.get("P", [0, 0])) + [0.0] * 2
         skew = float(adj.get("fixed_interior", {}).get("skew", 0.0))
-        row = np.array([c, ppx, -ppy, float(cam.get("aspect", 0.0)), skew, K[0], K[1], K[2], P[0], P[1]], float)
+        # DBAT's correction is added, x_ideal = xbar + Delta_DBAT(xbar); photokit's correction model
+        # subtracts it (x_ideal = xbar - Delta(xbar)), so the coefficients change sign
+        row = np.array([c, ppx, -ppy, float(cam.get("aspect", 0.0)), skew, -K[0], -K[1], -K[2], -P[0], -P[1]],
+                       float)
         dbat_names = ("c", "ppx", "ppy", "aspect", "skew", "K1", "K2", "K3", "P1", "P2")
         fixed_sh = np.array([[n not in adj["estimate_interior"] for n in dbat_names]])
         model = SelfCalibrationModel(rotation="opk", model="correction")
