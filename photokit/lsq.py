@@ -318,19 +318,23 @@ def adjust_nonlinear(fun: Callable, x0, y, P=None, *, jac: Callable | None = Non
     x, lin, summary = minimise(problem, x, opts.from_kwargs(opts, on_failure="return"))
     J = problem.jacobian(x)
     v = problem.residual(x)
+    message = summary.message
     try:
         _, Qxx, Q, cond = _qr_solve(problem.w(J), problem.w(v), names)
     except DegenerateConfigurationError as e:
         if summary.converged:
             raise DegenerateConfigurationError(f"at the solution: {e}") from None
         # not a solution, and the unknowns are not determined where the iterations stopped
-        raise ConvergenceError(f"{summary.method} did not converge: {summary.message}; where it stopped, {e}") from None
+        message = f"{summary.message}; where it stopped, {e}"
+        if raise_after:
+            raise ConvergenceError(f"{summary.method} did not converge: {message}") from None
+        Qxx, Q, cond = np.full((u, u), np.nan), np.full((n, u), np.nan), np.inf
     res = _assemble(x, J, J @ x + v, P, Qxx, Q, cond, sigma0_prior, names, iterations=summary.iterations,
-                    converged=summary.converged, message=summary.message, history=summary.history,
+                    converged=summary.converged, message=message, history=summary.history,
                     method=summary.method, summary=summary)
     if not summary.converged and raise_after:
         raise ConvergenceError(
-            f"{res.method} did not converge: {summary.message} (v'Pv = {2 * summary.final_cost:.6g}). "
+            f"{res.method} did not converge: {message} (v'Pv = {2 * summary.final_cost:.6g}). "
             "Pass on_failure='return' to inspect the result."
         )
     return res

@@ -136,10 +136,9 @@ class DenseLinearisation:
         if not rr > 0:
             return 0.0
         s = np.linalg.norm(self.J, axis=0)
-        ok = s > 0
-        if not np.any(ok):
-            return 0.0
-        Uq, sv, _ = np.linalg.svd(self.J[:, ok] / s[ok], full_matrices=False)
+        if not np.all(s > 0):
+            return float("inf")  # an unknown nothing depends on (a saturated model): not a solution
+        Uq, sv, _ = np.linalg.svd(self.J / s, full_matrices=False)
         keep = sv > max(self.J.shape) * np.finfo(float).eps * sv[0]
         proj = Uq[:, keep].T @ self.v
         return float(proj @ proj) / rr

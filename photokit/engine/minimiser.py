@@ -19,8 +19,10 @@ The problem supplies two objects (structural typing, see :class:`LeastSquaresPro
   undamped normal equations are singular: a datum defect, an undetermined unknown).
 
 Converged means stationary: an estimate is reported converged only when ``s^2 <= max(gtol^2, ftol)``
-or its residuals vanish to rounding.  The function and parameter tolerances end the iterations only
-at such a point; a stop on tiny damped steps or on a plateau is ``converged=False`` with a message.
+(or below the relative change of the cost that rounding lets its evaluation resolve,
+``~16 eps ||Wy|| / ||Wv||``), or when its residuals vanish to rounding.  The function and parameter
+tolerances end the iterations only at such a point; a stop on tiny damped steps or on a plateau is
+``converged=False`` with a message.
 """
 
 from __future__ import annotations
@@ -80,6 +82,8 @@ class LeastSquaresProblem(Protocol):
     def step_size(self, state, step) -> tuple[float, float]:
         """``(|step|_inf, |state|_inf)`` in the units the parameter tolerance compares."""
 
+    data_norm: float  # ||W y||, the norm of the whitened observations (rounding level of the cost)
+
     def zero_residual(self, cost: float) -> bool:
         """Whether ``cost`` is at the rounding level of the observations (an exact fit)."""
 
@@ -87,9 +91,19 @@ class LeastSquaresProblem(Protocol):
         """The error for undamped normal equations that cannot be solved."""
 
 
-def _stationary(lin, opts):
+def _resolution(problem, cost):
+    """The relative change of the cost that rounding lets the cost evaluation resolve: the residuals
+    ``y - f`` carry an error of a few ``eps |y|``, so the cost one of ``~ eps ||y|| ||v||``."""
+    norm = float(getattr(problem, "data_norm", 0.0))
+    if not (norm > 0 and cost > 0):
+        return 0.0
+    return 16.0 * np.finfo(float).eps * norm / np.sqrt(2.0 * cost)
+
+
+def _stationary(lin, opts, problem):
     s2 = float(lin.stationarity())
-    return s2, bool(np.isfinite(s2) and s2 <= opts.stationarity_tol)
+    tol = max(opts.stationarity_tol, _resolution(problem, float(lin.cost)))
+    return s2, bool(np.isfinite(s2) and s2 <= tol)
 
 
 def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None = None):
@@ -137,6 +151,7 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
     history = [{"iteration": 0, "cost": cost, "lambda": lam, "step": np.nan, "t": np.nan, "accepted": True}]
     termination, converged, s2 = Termination.ITERATION_CAP, False, np.nan
     increases = stalls = steps = 0
+    restarted = False
     it = 0
     for it in range(1, opts.max_iter + 1):
         candidate = None
@@ -169,7 +184,13 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
                     pred = float(lin.predicted_decrease(step, lam, D))
                     rho = (cost - new_cost) / pred if pred > 0 else -1.0
                     if np.isfinite(new_cost) and rho > 0:
-                        lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                        # the damping follows the gain ratio (Marquardt's rule with Transtrum's "delayed
+                        # gratification" factors): relax it slowly after good steps, tighten it after poor
+                        # ones -- measured on the NIST problems, better than Nielsen's smooth update
+                        if rho > 0.75:
+                            lam /= 3.0
+                        elif rho < 0.25:
+                            lam *= 2.0
                         nu = 2.0
                         accepted = True
                         break
@@ -223,14 +244,36 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
                     candidate = Termination.FUNCTION_TOLERANCE
         if candidate is None:
             stalls = 0
+            restarted = False
             continue
         if candidate is Termination.ZERO_RESIDUAL:
             termination, converged, s2 = candidate, True, 0.0
             break
-        s2, ok = _stationary(lin, opts)
+        s2, ok = _stationary(lin, opts, problem)
         if ok:
             termination, converged = candidate, True
             break
+        if lm and not restarted:
+            # stuck or crawling while the linear model still promises a real decrease: the damping
+            # scaling may remember columns that have since vanished (a saturated exponential on a
+            # plateau).  Once per point: a backtracking line search along the undamped Gauss-Newton
+            # direction, then the scaling restarted from the present diag(N).
+            restarted = True
+            esc = _gauss_newton_escape(problem, lin, state, cost)
+            d = np.asarray(lin.diagonal(), float)
+            if opts.damping == "marquardt":
+                D = np.maximum(d, 1e-12 * max(float(d.max(initial=0.0)), 1e-300))
+            lam, nu = float(opts.lambda0), 2.0
+            if esc is not None:
+                state, cost, size, t = esc
+                steps += 1
+                history.append({"iteration": it, "cost": cost, "lambda": 0.0, "step": size, "t": t,
+                                "accepted": True})
+                lin = problem.linearise(state)
+                if opts.damping == "marquardt":
+                    D = np.maximum(D, np.asarray(lin.diagonal(), float))
+                stalls = 0
+            continue
         if candidate is Termination.NO_DECREASE:
             termination = candidate
             break
@@ -245,10 +288,10 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
     else:
         termination = Termination.ITERATION_CAP
     if termination in (Termination.ITERATION_CAP, Termination.DIVERGED, Termination.NO_DECREASE) and not converged:
-        s2, converged = _stationary(lin, opts) if termination is not Termination.DIVERGED else (np.nan, False)
+        s2, converged = _stationary(lin, opts, problem) if termination is not Termination.DIVERGED else (np.nan, False)
         if termination is Termination.NO_DECREASE and converged:
             pass  # at the minimum no step decreases the cost beyond rounding: that is convergence
-    s = float(np.sqrt(s2)) if np.isfinite(s2) and s2 >= 0 else float("nan")
+    s = float(np.sqrt(s2)) if (np.isfinite(s2) or s2 == np.inf) and s2 >= 0 else float("nan")
     message = _message(termination, converged, s, opts, it)
     summary = Summary(method=opts.method_name, initial_cost=c0, final_cost=float(cost), iterations=steps,
                       termination=termination, converged=converged, stationarity=s, message=message,
@@ -262,6 +305,32 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
     return state, lin, summary
 
 
+def _gauss_newton_escape(problem, lin, state, cost):
+    """The undamped Gauss-Newton step (vanishingly damped if singular) with a backtracking search
+    for the first ``t = 2^-k`` that decreases the cost (Armijo); ``None`` if none does."""
+    try:
+        step = lin.solve(0.0, None)
+    except SingularSystem:
+        d = np.asarray(lin.diagonal(), float)
+        try:
+            step = lin.solve(1e-12, np.maximum(d, 1e-300))
+        except SingularSystem:
+            return None
+    slope = float(lin.slope(step))
+    if not slope < 0:
+        return None
+    t = 1.0
+    for _ in range(200):
+        with np.errstate(all="ignore"):
+            new_state = problem.retract(state, step, t)
+            new_cost = float(problem.cost(new_state))
+        if np.isfinite(new_cost) and new_cost <= cost + 1e-4 * t * slope and new_cost < cost:
+            size, _ = problem.step_size(state, step)
+            return new_state, new_cost, size * t, t
+        t *= 0.5
+    return None
+
+
 def _message(termination, converged, s, opts, it):
     if converged:
         what = {Termination.GRADIENT_TOLERANCE: f"the scaled gradient is below gtol = {opts.gtol:g}",
@@ -272,8 +341,14 @@ def _message(termination, converged, s, opts, it):
                 Termination.ITERATION_CAP: f"the iteration cap of {opts.max_iter} was reached at a stationary point",
                 }[termination]
         return f"{what}; stationary (a Gauss-Newton step would reduce the cost by {s * s:.2g} relative)"
-    gain = "" if not np.isfinite(s) else (f"; the estimate is not stationary: a Gauss-Newton step would still reduce "
-                                          f"the cost by {s * s:.3g} relative")
+    if s == np.inf:
+        gain = ("; the estimate is not stationary: an unknown has no influence on the observations there (a "
+                "saturated or degenerate model)")
+    elif np.isfinite(s):
+        gain = (f"; the estimate is not stationary: a Gauss-Newton step would still reduce the cost by {s * s:.3g} "
+                "relative")
+    else:
+        gain = ""
     advice = {
         Termination.ITERATION_CAP: f"the iteration cap of {opts.max_iter} was reached{gain}. Raise max_iter, or "
                                    "start from better initial values",
@@ -286,6 +361,8 @@ def _message(termination, converged, s, opts, it):
         Termination.PARAMETER_TOLERANCE: f"the steps stayed below xtol = {opts.xtol:g} for {_STALLS_MAX} "
                                          f"iterations{gain}. The iterations crawl: try other initial values or "
                                          "method='gn-armijo'",
+        Termination.GRADIENT_TOLERANCE: f"the per-unknown scaled gradient is below gtol = {opts.gtol:g}{gain}. "
+                                        "Check the model and its Jacobian, or try other initial values",
         Termination.DIVERGED: "the iterations diverged",
     }
     return advice.get(termination, str(termination))

@@ -17,7 +17,7 @@ ON_FAILURE = ("return", "raise")
 def _choice(value, allowed, what):
     if value in allowed:
         return
-    close = difflib.get_close_matches(str(value), allowed, n=1)
+    close = difflib.get_close_matches(str(value), allowed, n=1, cutoff=0.4)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise ShapeError(f"{what} must be one of {', '.join(map(repr, allowed))}, got {value!r}{hint}.")
 
