@@ -7,7 +7,7 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.photokit-installed
 export MPLBACKEND = Agg
 
-.PHONY: setup test demo lab lint bench clean release
+.PHONY: setup test demo lab lint bench clean release book book-clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,26 @@ test: setup lint
 demo: setup
 	$(VENV)/bin/photokit demo
 	$(VENV)/bin/photokit cro-experiment --out results/cro --json results/cro/experiment.json
+
+# The book: static HTML of every chapter, executed (jupyter-cache in build/book/jupyter_cache, so a
+# prose-only rebuild runs no code), offline (MathJax 3 from the npm package, copied into the output),
+# warnings are errors.  Open build/book/html/index.html.
+BOOK     = build/book
+MATHJAX  = $(BOOK)/extra/mathjax/tex-chtml.js
+
+$(MATHJAX):
+	@command -v npm >/dev/null || { echo "make book needs npm (Debian: apt-get install npm) for mathjax@3"; exit 1; }
+	npm install --silent --no-audit --no-fund --prefix $(BOOK)/npm mathjax@3
+	@rm -rf $(BOOK)/extra/mathjax && mkdir -p $(BOOK)/extra
+	cp -r $(BOOK)/npm/node_modules/mathjax/es5 $(BOOK)/extra/mathjax
+
+book: setup $(MATHJAX)
+	@start=$$(date +%s); \
+	$(VENV)/bin/sphinx-build -W --keep-going -q -b html -d $(BOOK)/doctrees docs/book $(BOOK)/html || exit 1; \
+	echo "== book built in $$(( $$(date +%s) - start )) s: $(BOOK)/html/index.html"
+
+book-clean:
+	rm -rf $(BOOK) docs/book/api/generated
 
 # JupyterLab on the chapters, with the MyST .md files opening as notebooks (jupytext).
 lab: setup

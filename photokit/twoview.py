@@ -336,7 +336,7 @@ def epipoles(F):
 
 def epipolar_lines(F, x1) -> np.ndarray:
     """Lines ``l2 = F x1`` in image 2, ``(N, 3)`` scaled so that ``a^2 + b^2 = 1`` (then
-    ``l . (x, y, 1)`` is a signed distance)."""
+    ``l @ (x, y, 1)`` is a signed distance)."""
     a, _ = _v.points(x1, 2, "x1", allow_single=False)
     L = np.column_stack([a, np.ones(len(a))]) @ np.asarray(F, float).T
     return L / np.linalg.norm(L[:, :2], axis=1, keepdims=True)
