@@ -37,3 +37,15 @@ def rng():
 
 # the grader's fixtures: a toy exercise and submissions, graded by the tests, never collected as tests
 collect_ignore_glob = ["grading/toy/*", "grading/toy/tests/*", "grading/submissions/*"]
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Print the measured times (``record_property("seconds", ...)``) of the chapter and book tests."""
+    rows = [(r.nodeid, dict(r.user_properties)) for kind in ("passed", "failed")
+            for r in terminalreporter.stats.get(kind, []) if getattr(r, "when", "") == "call"]
+    rows = [(node, props) for node, props in rows if "seconds" in props]
+    if rows:
+        terminalreporter.section("measured times")
+        for node, props in rows:
+            extra = ", ".join(f"{k} {v}" for k, v in props.items() if k != "seconds")
+            terminalreporter.write_line(f"{props['seconds']:7.1f} s  {node}" + (f"  ({extra})" if extra else ""))

@@ -66,6 +66,7 @@ def html_dir() -> Path:
     run = subprocess.run(["make", "--no-print-directory", "book"], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, f"make book failed:\n{run.stdout[-4000:]}\n{run.stderr[-8000:]}"
     print(f"\nmake book: {time.perf_counter() - start:.1f} s")
+    os.environ["PHOTOKIT_BOOK_BUILD_SECONDS"] = f"{time.perf_counter() - start:.1f}"
     return BOOK / "html"
 
 
@@ -167,7 +168,7 @@ def check_pages(html_dir: Path, pages: list[Path], shots: Path | None) -> dict:
             "math": sum(i["math"] for i in seen.values()), "images": sum(len(i["images"]) for i in seen.values())}
 
 
-def test_book_in_chromium(html_dir):
+def test_book_in_chromium(html_dir, record_property):
     pages = _pages(html_dir)
     assert len(pages) >= 12, f"only {len(pages)} pages in {html_dir}"
     chapters = [p for p in pages if p.parent.name == "chapters"]
@@ -176,6 +177,10 @@ def test_book_in_chromium(html_dir):
     shots.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     r = check_pages(html_dir, pages, shots)
+    record_property("seconds", round(time.perf_counter() - start, 1))
+    record_property("pages", len(pages))
+    if built := os.environ.get("PHOTOKIT_BOOK_BUILD_SECONDS"):
+        record_property("make book s", built)
     print(f"\nbrowser test: {len(pages)} pages, {r['math']} formulas, {r['images']} images, {r['links']} internal "
           f"links in {time.perf_counter() - start:.1f} s; screenshots of {len(chapters)} chapters in {shots}")
     assert not r["external"], f"requests that left the machine: {r['external'][:20]}"
