@@ -90,9 +90,9 @@ check("q4")
 # ## q5 — One Gauss-Newton step of the space resection (3 points)
 #
 # The unknowns are $q = (\omega, \varphi, \kappa, X_0, Y_0, Z_0)$. Linearise at $q$:
-# $\ell = x_\text{obs} - x(q)$ (flattened `x1, y1, x2, y2, ...`),
+# the misclosure $y = x_\text{obs} - x(q)$ (flattened `x1, y1, x2, y2, ...`; $y$ as in chapter 3),
 # $A = \partial x/\partial q$ from `project_jacobians(X, q[:3], q[3:], c).d_eo.reshape(-1, 6)`, and
-# return $q + \Delta q$ with $\Delta q = (A^\top A)^{-1} A^\top \ell$ (chapter 3, §3.5; chapter 4, §4.4).
+# return $q + \Delta q$ with $\Delta q = (A^\top A)^{-1} A^\top y$ (chapter 3, §3.5; chapter 4, §4.4).
 # Write `gauss_newton_step(x, X, c, q)` returning the new `(6,)` vector.
 
 # %%
