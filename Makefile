@@ -7,7 +7,7 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.photokit-installed
 export MPLBACKEND = Agg
 
-.PHONY: setup test demo lab lint bench clean release book book-clean
+.PHONY: setup test demo lab lint bench clean release book book-clean dist
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -47,12 +47,20 @@ book: setup $(MATHJAX)
 book-clean:
 	rm -rf $(BOOK) docs/book/api/generated
 
-# JupyterLab on the chapters, with the MyST .md files opening as notebooks (jupytext).
+# the student distribution: wheel and sdist of photokit-textbook into dist/, checked by twine
+dist: setup
+	$(PY) -m pip install --quiet -e '.[dev,dist]'
+	rm -rf dist
+	$(PY) -m build --outdir dist .
+	$(VENV)/bin/twine check --strict dist/*
+
+# JupyterLab on chapters/ and exercises/ together (the server's root is the project), with the MyST
+# .md files opening as notebooks (jupytext) and the widgets (ipywidgets, ipympl) live.
 lab: setup
 	@mkdir -p $(VENV)/share/jupyter/lab/settings
 	@printf '%s\n' '{"@jupyterlab/docmanager-extension:plugin": {"defaultViewers": {"markdown": "Jupytext Notebook", "myst": "Jupytext Notebook"}}}' \
 		> $(VENV)/share/jupyter/lab/settings/overrides.json
-	$(VENV)/bin/jupyter lab --notebook-dir=chapters $(if $(filter 0,$(shell id -u)),--allow-root,)
+	$(VENV)/bin/jupyter lab --ServerApp.root_dir=. --LabApp.default_url=/lab/tree/chapters $(if $(filter 0,$(shell id -u)),--allow-root,)
 
 # the student release of every exercise set, into release/ (ignored by git)
 release: setup
@@ -65,4 +73,4 @@ bench: setup
 	$(PY) benchmarks/rig.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build *.egg-info release
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build dist *.egg-info release docs/book/api/generated

@@ -85,3 +85,17 @@ def test_cli_conventions_and_help():
     assert main([]) == 2
     with pytest.raises(SystemExit):
         main(["--version"])
+
+
+def test_one_version_and_the_distribution_files():
+    """The version lives in photokit/__init__.py only: pyproject reads it, CITATION.cff repeats it."""
+    import re
+
+    root = Path(__file__).resolve().parent.parent
+    pyproject = (root / "pyproject.toml").read_text()
+    assert 'dynamic = ["version"]' in pyproject and 'attr = "photokit.__version__"' in pyproject
+    assert not re.search(r'^version\s*=\s*"', pyproject, re.M), "a second version in pyproject.toml"
+    cff = (root / "CITATION.cff").read_text()
+    assert re.search(rf"^version:\s*{re.escape(photokit.__version__)}\s*$", cff, re.M), "CITATION.cff's version"
+    assert (root / "LICENSE").read_text().startswith("MIT License")
+    assert (root / "photokit" / "py.typed").is_file()

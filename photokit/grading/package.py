@@ -73,7 +73,7 @@ def package(exercise, out) -> Path:
         for p in sorted(pkg_root.rglob("*.py")):
             if "__pycache__" not in p.parts:
                 z.write(p, f"photokit_src/photokit/{p.relative_to(pkg_root).as_posix()}")
-        for name in ("pyproject.toml", "README.md"):
+        for name in ("pyproject.toml", "README.md", "LICENSE"):
             if (project / name).is_file():
                 z.write(project / name, f"photokit_src/{name}")
     return out
