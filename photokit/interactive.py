@@ -152,8 +152,14 @@ def explorer(draw: Callable, controls: dict, *, figsize=(6.0, 4.5)):
     """An ipywidgets box: ``controls`` (name -> widget) above an ipympl canvas that ``draw(ax, **values)``
     redraws whenever a control moves. The notebook's own matplotlib backend is not changed."""
     import ipywidgets as widgets
-    from ipympl.backend_nbagg import new_figure_manager_given_figure
+    import matplotlib
     from matplotlib.figure import Figure
+
+    previous = matplotlib.get_backend()
+    from ipympl.backend_nbagg import new_figure_manager_given_figure  # its first import switches the backend
+
+    if matplotlib.get_backend() != previous:  # keep the notebook's backend: other figures stay inline
+        _restore_backend(previous)
 
     fig = Figure(figsize=figsize, layout="constrained")
     manager = new_figure_manager_given_figure(id(fig), fig)
@@ -171,6 +177,21 @@ def explorer(draw: Callable, controls: dict, *, figsize=(6.0, 4.5)):
     box = widgets.VBox([widgets.HBox(list(controls.values())), canvas])
     box.figure, box.update = fig, update
     return box
+
+
+def _restore_backend(backend: str) -> None:
+    """Switch back to ``backend``; the inline backend through IPython, which also restores its PNG output."""
+    import matplotlib
+
+    try:
+        from IPython import get_ipython
+    except ImportError:  # pragma: no cover - ipympl needs IPython
+        get_ipython = None
+    shell = get_ipython() if get_ipython else None
+    if shell is not None and "inline" in backend:
+        shell.run_line_magic("matplotlib", "inline")
+    else:
+        matplotlib.use(backend)
 
 
 def _slider(desc, lo, hi, step, value, fmt=None):

@@ -9,7 +9,8 @@ machine blocked and recorded, waits for MathJax, and fails on
 * a broken image (not loaded, or zero size),
 * a broken internal link (a missing page, or a ``#fragment`` that no element of the page has),
 * raw TeX in the visible text (``$...$``, ``\\frac``, ``\\begin{``, ...) or a MathJax error box,
-* a Python traceback in a cell output.
+* a Python traceback in a cell output,
+* a figure without an image, or a widget output (a static page cannot show it).
 
 Full-page screenshots of the chapter pages are kept in ``build/book/screenshots/`` (JPEG).  Select
 it with ``pytest -m book``; ``PHOTOKIT_BOOK_HTML=DIR`` checks an existing build instead of building.
@@ -92,6 +93,9 @@ _PROBE = """() => {
     errorOutputs: document.querySelectorAll('.cell_output .traceback, .cell_output .output.error').length,
     mathErrors: document.querySelectorAll('mjx-merror, [data-mjx-error]').length,
     math: document.querySelectorAll('mjx-container').length,
+    emptyFigures: [...document.querySelectorAll('figure')]
+                  .filter(f => !f.querySelector('img, svg, mjx-container')).length,
+    widgets: document.querySelectorAll('script[type="application/vnd.jupyter.widget-view+json"]').length,
     images: [...document.images].map(i => ({src: i.currentSrc || i.src, ok: i.complete && i.naturalWidth > 0,
                                              alt: i.getAttribute('alt')})),
     links: [...document.querySelectorAll('a[href]')].map(a => a.href),
@@ -135,6 +139,10 @@ def check_pages(html_dir: Path, pages: list[Path], shots: Path | None) -> dict:
             for m in RAW_TEX.finditer(info["prose"]):
                 lo = max(m.start() - 40, 0)
                 problems.append(f"{name}: raw TeX {info['prose'][lo:m.end() + 40]!r}")
+            if info["emptyFigures"]:
+                problems.append(f"{name}: {info['emptyFigures']} figure(s) without an image")
+            if info["widgets"]:  # a widget needs a kernel: the book shows static figures only
+                problems.append(f"{name}: {info['widgets']} widget output(s) that a static page cannot show")
             if info["mathErrors"]:
                 problems.append(f"{name}: {info['mathErrors']} MathJax error(s)")
             if info["errorOutputs"] or any(TRACEBACK.search(o) for o in info["outputs"]):
@@ -194,6 +202,7 @@ _BAD_PAGE = """<!DOCTYPE html><html><head><script src="https://cdn.example.org/x
 <p>An unrendered formula $\\sigma_\\min$ and \\frac{a}{b} in the prose.</p>
 <img src="missing.png" alt="a figure that is not there"><img src="ok.svg">
 <a href="other.html">a missing page</a> <a href="#nowhere">a missing anchor</a> <a id="here" href="#here">ok</a>
+<figure id="f1"><script type="application/vnd.jupyter.widget-view+json">{"model_id": "x"}</script></figure>
 <div class="cell_output"><pre>Traceback (most recent call last):
   File "x.py", line 1
 ZeroDivisionError: division by zero</pre></div>
@@ -214,3 +223,4 @@ def test_the_checks_catch_what_they_look_for(tmp_path):
     assert "broken link" in text and "other.html" in text
     assert "broken fragment" in text and "#nowhere" in text and "#here" not in text
     assert "traceback" in text
+    assert "figure(s) without an image" in text and "widget output(s)" in text

@@ -59,3 +59,12 @@ def test_explorers_redraw_when_a_slider_moves():
     label = [t.get_text() for t in ax.get_legend().get_texts()][-1]
     box.children[0].children[0].value = -6.0
     assert [t.get_text() for t in ax.get_legend().get_texts()][-1] != label
+
+
+def test_the_explorer_leaves_the_backend_alone():
+    pytest.importorskip("ipympl")
+    import matplotlib
+
+    before = matplotlib.get_backend()
+    it.footprint_explorer()
+    assert matplotlib.get_backend() == before
