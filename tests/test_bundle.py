@@ -290,9 +290,12 @@ def test_dbat_strasbourg_block_from_scratch(tmp_path):
     folder = BAL_DIR.parent / "dbat_sxb"
     pj = read_dbat(folder)
     p = pj.problem
-    assert (len(p.cameras), len(pj.check)) == (5, 2) and len(p.prior_points) == 13
+    # 14 weighted control points: 403 is seen in one image only and kept, as DBAT keeps it
+    assert (len(p.cameras), len(pj.check)) == (5, 2) and len(p.prior_points) == 14 and 403 in pj.point_ids
+    assert pj.dropped.size == 0
     r = solve(p)
-    assert r.converged and 0.9 < r.sigma0 < 1.4
+    # DBAT's result/report.txt of the same block: Sigma0 1.1786, Redundancy 1261
+    assert r.converged and r.redundancy == 1261 and round(r.sigma0, 4) == 1.1786
     rep = report(p, r, check_points=pj.check, check_X=pj.check_X)
     assert np.abs(rep.check_differences).max() < 1.0  # metres, at ~1:15 000 with 9 cm pixels
     assert np.all(r.cameras[:, 5] > 1800)  # flying height above the ~140 m terrain
