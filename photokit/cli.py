@@ -8,8 +8,9 @@ Sub-commands:
 * ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
-* ``photokit adjust FILE|FOLDER [--json OUT] [--ftol/--xtol/--gtol]`` -- bundle adjustment of a BAL problem
-  or a DBAT-style block; exit code 0 converged, 3 not converged, 2 bad input.
+* ``photokit adjust PROJECT.xml|EXPORT.txt|FOLDER|BAL [--report FILE] [--json OUT] [--ftol/--xtol/--gtol]`` --
+  bundle adjustment of a DBAT project, a PhotoModeler export (``--control``), a DBAT-style folder or a BAL
+  problem; ``--report`` writes DBAT's report; exit code 0 converged, 3 not converged, 2 bad input.
 """
 
 from __future__ import annotations
@@ -198,18 +199,40 @@ def _adjust_run(args) -> int:
     from .bundle import report, solve
     from .engine import SolverOptions
     from .io import read_bal, read_dbat
+    from .io.dbat_report import dbat_numbers, dbat_report
+    from .io.dbat_xml import read_dbat_xml
+    from .io.photomodeler import CALIBRATION, is_photomodeler, read_photomodeler
 
     path = Path(args.path)
     if not path.exists():
-        raise FileNotFoundError(f"{path} does not exist: give a BAL file or a DBAT-style project folder.")
+        raise FileNotFoundError(f"{path} does not exist: give a DBAT project (.xml), a PhotoModeler export (with "
+                                "--control), a DBAT-style folder (case.json) or a BAL file.")
     opts = SolverOptions(method=args.method, max_iter=args.max_iter, ftol=args.ftol, xtol=args.xtol, gtol=args.gtol,
                          on_failure="return")
+    pj = None
+    name = path.name.lower()
     if path.is_dir():
         pj = read_dbat(path)
+    elif name.endswith(".xml") or name.endswith(".xml.bz2"):
+        pj = read_dbat_xml(path)
+    elif is_photomodeler(path):
+        est = CALIBRATION if args.estimate_io is None else tuple(v for v in args.estimate_io.split(",") if v)
+        pj = read_photomodeler(path, args.control, estimate_interior=est)
+    elif args.control or args.estimate_io is not None:
+        raise ValueError(f"{path}: --control and --estimate-io are for PhotoModeler exports, and this file is not "
+                         "one (its first line is not a title followed by a line of four numbers).")
+    if pj is None and args.report:
+        raise ValueError(f"--report writes DBAT's report of a DBAT project; {path} is a BAL file (use --json).")
+    if pj is not None:
         res = solve(pj.problem, options=opts)
         rep = report(pj.problem, res, check_points=pj.check, check_X=pj.check_X)
         print(rep)
-        out = {"folder": str(path), "sigma0": res.sigma0, "redundancy": res.redundancy, "iterations": res.iterations,
+        numbers = dbat_numbers(pj, res, rep)
+        if args.report:
+            Path(args.report).write_text(dbat_report(pj, res, rep, numbers))
+            print(f"DBAT-layout report written to {args.report}")
+        out = {"folder" if path.is_dir() else "project": str(path), "dbat": numbers, "sigma0": res.sigma0,
+               "redundancy": res.redundancy, "iterations": res.iterations,
                "seconds": round(res.seconds, 3), "converged": res.converged, "message": res.message,
                "termination": str(res.termination),
                "images": [{"id": int(i), "omega_deg": float(np.rad2deg(q[0])), "phi_deg": float(np.rad2deg(q[1])),
@@ -219,7 +242,7 @@ def _adjust_run(args) -> int:
                "check_points": [{"id": int(pj.point_ids[i]), "difference": d.tolist()}
                                 for i, d in zip(pj.check, rep.check_differences, strict=True)]
                if rep.check_differences is not None else []}
-        if pj.self_calibration:
+        if pj.problem.shared.size:
             sd = rep.precision.std_shared[0] if rep.precision is not None else np.full(10, np.nan)
             std = pj.interior_dbat_std(sd)
             out["interior"] = {k: {"value": v, "std": std[k]} for k, v in pj.interior_dbat(res.shared).items()}
@@ -296,12 +319,32 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="output folder")
     g.add_argument("--jobs", type=int, default=1, help="notebooks graded at once in folder mode (default 1)")
     g.set_defaults(func=_grade)
-    a = sub.add_parser("adjust", help="bundle-adjust a BAL file or a DBAT-style project folder (report printed)",
-                       description="Bundle-adjust a BAL problem or a DBAT-style project folder. Exit codes: 0 "
-                                   "converged, 3 not converged (the reason on stderr), 2 bad input.")
-    a.add_argument("path", help="a BAL file (.txt, .bz2 or .gz) or a folder with case.json (DBAT style)")
-    a.add_argument("--json", help="write the results (BAL: costs, iterations, seconds; block: sigma0, redundancy, "
-                                  "images, points) to this file")
+    a = sub.add_parser("adjust", help="bundle-adjust a DBAT project (.xml), a PhotoModeler export, a DBAT-style "
+                                      "folder or a BAL file (report printed)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Bundle-adjust a project. Accepted inputs:\n"
+                                   "  PROJECT.xml   a DBAT project file as DBAT ships it (data/script/*/): camera,\n"
+                                   "                image points with sxy overrides, control/check points with sigma,\n"
+                                   "                prior EO, check_ray_count, initial values (resection +\n"
+                                   "                intersection or loaded EO), estimate flags, set_datum depend\n"
+                                   "  EXPORT.txt    a PhotoModeler 'Bundle Soln' export (as DBAT's pm_import reads\n"
+                                   "                it) with --control FILE (id,label,x,y,z[,sigma])\n"
+                                   "  FOLDER/       a DBAT-style folder with case.json (photokit's conversion)\n"
+                                   "  FILE.txt|.bz2 a BAL problem (Bundle Adjustment in the Large)\n"
+                                   "Files may be bz2-compressed. Exit codes: 0 converged, 3 not converged (the reason\n"
+                                   "on stderr), 2 bad input (the error names the file, the line and the fix).")
+    a.add_argument("path", help="PROJECT.xml (DBAT), a PhotoModeler export, a folder with case.json, or a BAL file")
+    a.add_argument("--report", metavar="FILE",
+                   help="write DBAT's report (report.txt layout and definitions: sigma0, iterations, EO and IO with "
+                        "standard deviations, correlations, RMS per point and photo, rays and angles, control and "
+                        "check points) of a DBAT project or PhotoModeler export to FILE")
+    a.add_argument("--control", metavar="FILE", help="PhotoModeler export: the control points (id,label,x,y,z "
+                                                     "fixed; id,label,x,y,z,sxyz or ...,sx,sy,sz weighted)")
+    a.add_argument("--estimate-io", metavar="NAMES", help="PhotoModeler export: the interior parameters to estimate, "
+                                                          "comma-separated DBAT names (default c,ppx,ppy,aspect,"
+                                                          "K1,K2,K3,P1,P2; empty: camera fixed)")
+    a.add_argument("--json", help="write the results (BAL: costs, iterations, seconds; project: sigma0, redundancy, "
+                                  "images, points, and under 'dbat' every number of --report) to this file")
     a.add_argument("--method", default="lm", choices=["lm", "gn", "gn-armijo"],
                    help="Levenberg-Marquardt (default), Gauss-Newton, or Gauss-Newton with an Armijo line search")
     a.add_argument("--max-iter", type=int, default=100, help="iteration cap (Ceres: max_num_iterations; default 100)")

@@ -166,6 +166,7 @@ def _intersect(groups_of, cam_idx, pt_idx, obs, poses, c, X, todo):
 
 
 def build_project(*, ids, imgs, uv, sigma_px, camera: Camera, control: dict, check: dict | None = None,
+                  check_sigma: dict | None = None,
                   estimate_interior=(), min_rays: int = 2, prior_eo: dict | None = None, initial: str = "resection",
                   initial_points: dict | None = None, datum: str = "control", ref_cam=None, estimate_eo: bool = True,
                   labels: dict | None = None, image_names: dict | None = None, case: dict | None = None,
@@ -179,7 +180,8 @@ def build_project(*, ids, imgs, uv, sigma_px, camera: Camera, control: dict, che
     sigma_px : (n,) standard deviation of each coordinate in pixels
     camera : :class:`Camera` (nominal values for a self-calibration)
     control : ``{id: (X (3,), sigma (3,) or None)}`` -- weighted control with a sigma, fixed without
-    check : ``{id: X (3,)}`` check points (estimated free, compared to ``X``)
+    check : ``{id: X (3,)}`` check points (estimated free, compared to ``X``); ``check_sigma`` their
+        stated sigma (``{id: (3,)}``, reported only)
     estimate_interior : DBAT names (``c, ppx, ppy, aspect, skew, K1..K3, P1, P2``) estimated; empty: IO fixed
     min_rays : points (not control) seen in fewer images are left out (DBAT's ``check_ray_count``);
         a control point is kept with one ray (weighted: 2 + 3 equations for 3 unknowns)
@@ -313,7 +315,8 @@ def build_project(*, ids, imgs, uv, sigma_px, camera: Camera, control: dict, che
     return DBATProject(problem=problem, image_ids=image_ids, point_ids=point_ids, control=control_rows,
                        control_X=control_X, check=check_rows, check_X=check_X, dropped=dropped, case=case or {},
                        pixel_size=sh, self_calibration=selfcal, camera=camera, labels=dict(labels or {}),
-                       image_names=dict(image_names or {}), control_sigma={p: control[p][1] for p in ctrl_ids},
+                       image_names=dict(image_names or {}),
+                       control_sigma={**dict(check_sigma or {}), **{p: control[p][1] for p in ctrl_ids}},
                        source=str(source), estimate_interior=tuple(n for n in DBAT_IO_NAMES if n in est),
                        sigma_px=sigma_px[sel])
 
@@ -360,12 +363,13 @@ def read_dbat(folder) -> DBATProject:
             sig.append(float(r[int(col.split()[-1]) - 1]) if col.startswith("column") else float(col))
     mode = adj["control"].get("mode", "weighted")
     check_ids = set(int(v) for v in adj.get("check_points", []))
-    control, check, labels = {}, {}, {}
+    control, check, check_sigma, labels = {}, {}, {}, {}
     for r in _table(folder / adj["control"]["file"]):
         pid, xyz = int(r[0]), np.array([float(v) for v in r[2:5]])
         labels[pid] = r[1]
         if pid in check_ids:
             check[pid] = xyz
+            check_sigma[pid] = np.array([float(v) for v in r[5:8]]) if len(r) >= 8 else None
         else:
             control[pid] = (xyz, np.array([float(v) for v in r[5:8]]) if mode != "fixed" else None)
     K = list(cam.get("K", [0, 0, 0]))
@@ -375,5 +379,5 @@ def read_dbat(folder) -> DBATProject:
                     aspect=float(cam.get("aspect", 0.0)),
                     skew=float(adj.get("fixed_interior", {}).get("skew", 0.0)))
     return build_project(ids=ids, imgs=imgs, uv=uv, sigma_px=sig, camera=camera, control=control, check=check,
-                         estimate_interior=adj.get("estimate_interior", []), labels=labels, case=case,
-                         source=str(folder))
+                         check_sigma=check_sigma, estimate_interior=adj.get("estimate_interior", []), labels=labels,
+                         case=case, source=str(folder))

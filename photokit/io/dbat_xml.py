@@ -378,10 +378,11 @@ def read_dbat_xml(path) -> DBATProject:
     control, labels, ctrl_files = {}, {}, []
     if inp.find("ctrl_pts") is not None:
         control, labels, ctrl_files = _points(path, inp.find("ctrl_pts"), here_in)
-    check = {}
+    check, check_sigma = {}, {}
     if inp.find("check_pts") is not None:
         chk, lab, _ = _points(path, inp.find("check_pts"), here_in)
         check = {k: v[0] for k, v in chk.items()}
+        check_sigma = {k: v[1] for k, v in chk.items()}
         labels.update(lab)
         control = {k: v for k, v in control.items() if k not in check}
     # images
@@ -447,6 +448,7 @@ def read_dbat_xml(path) -> DBATProject:
     case = {"name": name, "input": str(path), "ctrl_file": str(ctrl_files[0]) if ctrl_files else "",
             "format": "dbat-xml", "min_rays": min_rays}
     return build_project(ids=ids, imgs=imgs, uv=uv, sigma_px=sig, camera=camera, control=control, check=check,
-                         estimate_interior=_estimate_io(path, est_node, camera), min_rays=min_rays,
+                         check_sigma=check_sigma, estimate_interior=_estimate_io(path, est_node, camera),
+                         min_rays=min_rays,
                          prior_eo=prior_eo, initial=initial, datum=datum, ref_cam=ref_cam, estimate_eo=eo_est,
                          labels=labels, image_names=image_names, case=case, source=str(path))
