@@ -163,6 +163,10 @@ def test_our_report_has_dbats_layout_and_reads_back(sxb, tmp_path):
     assert back["sigma0"] == ref["sigma0"] == "1.1786" and back["redundancy"] == 1261
     assert [p["Omega"]["value"] for p in back["photos"]][0] == ref["photos"][0]["Omega"]["value"]
     assert back["control"][403] == ref["control"][403]  # X, std and the one ray, as printed
+    from photokit.bundle import report
+
+    own = str(report(pj.problem, r, check_points=pj.check, check_X=pj.check_X))
+    assert "definitions: RMS = sqrt(sum((rx/sigma)^2 + (ry/sigma)^2) / (2 n))" in own  # photokit's report says its own
 
 
 def test_cli_adjusts_a_dbat_project_with_report_and_json(tmp_path):

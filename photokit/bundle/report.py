@@ -302,7 +302,9 @@ class Report:
     angles : (n_points,) ndarray
         Largest intersection angle between two rays of each point (radians; 0 with one ray).
     rms_image, rms_point : ndarray
-        Weighted residual RMS per image row and per point.
+        Weighted residual RMS per image row and per point, per coordinate:
+        ``sqrt(sum((rx/sigma)^2 + (ry/sigma)^2) / (2 n))`` over the ``n`` image points (unitless; DBAT's
+        RMS is in pixels per image point, ``sqrt(sum(rx^2 + ry^2) / n)``: :mod:`photokit.io.dbat_report`).
     high_correlations : list of (str, str, float)
         Camera-side parameter pairs correlated above the threshold, strongest first.
     check_differences : (k, 3) ndarray or None
@@ -409,6 +411,11 @@ class Report:
             d = self.check_differences
             rms = np.round(np.sqrt(np.mean(d**2, axis=0)), 4)
             out.append(f"check points ({len(d)}): RMS difference X, Y, Z = {rms}")
+        out.append("definitions: RMS = sqrt(sum((rx/sigma)^2 + (ry/sigma)^2) / (2 n)) over the n image points "
+                   "(weighted, per coordinate); intersection angle = the largest angle between two rays; "
+                   "standard deviations = sigma0 sqrt(diag(N^-1)); ellipsoid semi-axes = sqrt(eig(covariance)). "
+                   "DBAT's definitions (RMS in pixels sqrt(sum(rx^2 + ry^2) / n), total std "
+                   "sqrt(sx^2 + sy^2 + sz^2)): photokit.io.dbat_report, photokit adjust --report")
         if self.unavailable:
             out.append("not computed:")
             out += [f"  {what}: {why}" for what, why in self.unavailable.items()]
