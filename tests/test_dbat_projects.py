@@ -255,3 +255,23 @@ def test_prior_eo_and_dependent_relative_orientation(tmp_path, sxb):
     assert r.converged and r.redundancy == 2 * p.n_obs - (6 * 5 - 7 + 3 * len(p.points))
     # without control the one-ray point 403 is not control any more: min_rays drops it
     assert 403 not in pj.point_ids
+
+
+def test_the_one_ray_export_drops_the_point_or_refuses_it():
+    """camcal-pmexport-1ray: point 88 keeps one mark. DBAT keeps it and fails ("Normal matrix is
+    structurally rank deficient", dbatexports/camcal-dbatreport-1ray.txt); photokit leaves it out
+    with the minimum ray count (2, DBAT's check_ray_count default) or, asked to keep it, refuses
+    before iterating and names the reason."""
+    from photokit.errors import DegenerateConfigurationError
+
+    export, ctrl = PM / "camcal-pmexport-1ray.txt", REF / "camcal-fixed.txt"
+    ref = parse_dbat_report((ROOT / "dbat" / "dbatexports" / "camcal-dbatreport-1ray.txt").read_text())
+    assert ref["sigma0"] == "NaN"
+    pj = read_photomodeler(export, ctrl)
+    assert list(pj.dropped) == [88]
+    r = solve(pj.problem)
+    assert r.converged and 88 not in pj.point_ids
+    kept = read_photomodeler(export, ctrl, min_rays=1)
+    assert 88 in kept.point_ids
+    with pytest.raises(DegenerateConfigurationError, match="seen in one image only"):
+        solve(kept.problem)
