@@ -233,7 +233,7 @@ def test_bz2_files_are_read_transparently(tmp_path, sxb):
 
 def test_prior_eo_and_dependent_relative_orientation(tmp_path, sxb):
     """A project with loaded EO (DBAT's prior_eo) and no control, datum by dependent relative
-    orientation: 7 datum parameters fixed, the adjusted block has the shape of the controlled one."""
+    orientation: 7 datum parameters fixed (DBAT's rule), the block stays where the controlled one is."""
     pj0, r0 = sxb
     dst = _copy_project(tmp_path)
     rows = [f"{int(i)}, {q[3]:.3f}, {q[4]:.3f}, {q[5]:.3f}, {np.rad2deg(q[0]):.4f}, {np.rad2deg(q[1]):.4f}, "
@@ -251,8 +251,15 @@ def test_prior_eo_and_dependent_relative_orientation(tmp_path, sxb):
     pj = read_dbat_xml(dst / "relor.xml")
     p = pj.problem
     assert p.fixed_params.sum() == 7 and p.fixed_params[0].all() and len(p.prior_points) == 0
+    # the coordinate with the largest offset to image 1 is fixed (DBAT's rule)
+    off = np.abs(p.cameras[:, 3:] - p.cameras[0, 3:])
+    k, a = np.unravel_index(np.argmax(off), off.shape)
+    assert p.fixed_params[k, 3 + a] and p.fixed_params[1:].sum() == 1
     r = solve(p)
     assert r.converged and r.redundancy == 2 * p.n_obs - (6 * 5 - 7 + 3 * len(p.points))
+    # the images alone fit a little better than images and control (measured: 1.1517 against 1.1786), and
+    # the datum at the controlled solution keeps the centres within 0.56 m of it (1900 m flying height)
+    assert r.sigma0 < r0.sigma0 and np.abs(r.cameras[:, 3:] - r0.cameras[:, 3:]).max() < 1.0
     # without control the one-ray point 403 is not control any more: min_rays drops it
     assert 403 not in pj.point_ids
 

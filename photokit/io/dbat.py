@@ -191,7 +191,8 @@ def build_project(*, ids, imgs, uv, sigma_px, camera: Camera, control: dict, che
         (the loaded EO, then the intersection)
     initial_points : ``{id: X}`` loaded object points (used where given, e.g. a PhotoModeler export)
     datum : ``"control"`` (fixed or weighted control) or ``"depend"`` (DBAT's dependent relative
-        orientation: the EO of ``ref_cam`` fixed and the largest baseline component of the next image)
+        orientation: the EO of image ``ref_cam`` (default the first) fixed, and the projection-centre
+        coordinate with the largest offset to it, over all images, fixed)
     """
     from ..resection import resect
     from ..rotation import matrix_to_opk
@@ -286,9 +287,11 @@ def build_project(*, ids, imgs, uv, sigma_px, camera: Camera, control: dict, che
         ref = irow.get(int(image_ids[0] if ref_cam is None else ref_cam))
         if ref is None or n_img < 2:
             raise ShapeError(f"dependent relative orientation needs the reference image {ref_cam} and a second one.")
-        other = (ref + 1) % n_img
+        # DBAT's rule: the base camera's EO and the coordinate with the largest offset to the base camera
+        off = np.abs(poses[:, 3:] - poses[ref, 3:])
+        other, axis = np.unravel_index(int(np.argmax(off)), off.shape)
         fixed_params[ref] = True
-        fixed_params[other, 3 + int(np.argmax(np.abs(poses[other, 3:] - poses[ref, 3:])))] = True
+        fixed_params[other, 3 + axis] = True
     elif datum != "control":
         raise ShapeError(f"datum must be 'control' or 'depend', got {datum!r}.")
     est = set(estimate_interior)
