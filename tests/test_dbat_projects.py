@@ -282,3 +282,29 @@ def test_the_one_ray_export_drops_the_point_or_refuses_it():
     assert 88 in kept.point_ids
     with pytest.raises(DegenerateConfigurationError, match="seen in one image only"):
         solve(kept.problem)
+
+
+def test_the_largest_residuals_are_dbats_top_residuals(camcal):
+    """DBAT's result/top_residuals.txt of the calibration (top 50: point, image, x, y, resx, resy, resTot
+    in pixels, residual = projected - measured): the same observations in the same order, to DBAT's
+    six printed digits."""
+    pj, r = camcal
+    d = dbat_numbers(pj, r, top=50)
+    rows = [ln.split(",") for ln in (CAMCAL.parent / "result" / "top_residuals.txt").read_text().splitlines()
+            if ln.strip() and not ln.startswith("#")]
+    assert len(rows) == len(d["residuals_px"]["largest"]) == 50
+    worst, off = 0.0, 0
+    for ref, ours in zip(rows, d["residuals_px"]["largest"], strict=True):
+        assert (int(ref[0]), int(ref[1])) == (ours["point"], ours["photo"])
+        for k, key in enumerate(("x", "y", "resx", "resy", "res"), start=2):
+            err = abs(ours[key] - float(ref[k]))
+            if key in ("x", "y"):  # the measurements themselves
+                assert err <= 0.5 * _ulp(f"{float(ref[k]):.5e}") + 1e-12
+            else:
+                worst = max(worst, err)
+                off += err > (0.5 + SLACK) * _ulp(f"{float(ref[k]):.5e}")
+    # the residuals move with DBAT's tolerance: measured, 15 of the 150 printed residuals are off their 6th
+    # significant digit, by at most 9.6e-7 px (7.5 units of the last digit of a small component, e.g. 0.0144436)
+    assert worst < 1.5e-6 and off <= 15, (worst, off)
+    text = dbat_report(pj, r)
+    assert "1003, 5, 1901.09, 1200.42, -0.412433, -0.861245, 0.954905" in text

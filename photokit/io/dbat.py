@@ -67,6 +67,7 @@ class DBATProject:
     source: str = ""
     estimate_interior: tuple = ()
     sigma_px: np.ndarray | None = None
+    uv_px: np.ndarray | None = None
 
     def interior_dbat(self, shared=None) -> dict:
         """The interior orientation in DBAT's terms and signs (``c, ppx, ppy, aspect, skew, K1..K3, P1, P2``)
@@ -321,7 +322,7 @@ def build_project(*, ids, imgs, uv, sigma_px, camera: Camera, control: dict, che
                        image_names=dict(image_names or {}),
                        control_sigma={**dict(check_sigma or {}), **{p: control[p][1] for p in ctrl_ids}},
                        source=str(source), estimate_interior=tuple(n for n in DBAT_IO_NAMES if n in est),
-                       sigma_px=sigma_px[sel])
+                       sigma_px=sigma_px[sel], uv_px=uv[sel])
 
 
 def _table(path: Path) -> list:

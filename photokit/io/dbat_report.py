@@ -5,7 +5,8 @@
 * ``sigma0 = sqrt(v' P v / r)`` over the weighted image residuals and priors, ``r`` the redundancy;
   ``sigma0 (pixels)`` is ``sigma0`` times the smallest prior image sigma (pixels); ``last error``
   is ``sqrt(v' P v)``;
-* residuals in pixels (image residual over the pixel size); the RMS of a point, a photo and overall
+* residuals in pixels (image residual over the pixel size; listed with DBAT's sign, projected minus
+  measured, largest first); the RMS of a point, a photo and overall
   is ``sqrt(sum(rx^2 + ry^2) / n)`` over its ``n`` image points (not over ``2 n`` coordinates);
 * a point's total standard deviation is ``sqrt(sx^2 + sy^2 + sz^2)``;
 * the angle of a point is the largest angle between the lines of two of its rays, folded into
@@ -42,7 +43,7 @@ def _g(v, sig=6) -> str:
     return f"{v:.{sig}g}"
 
 
-def dbat_numbers(pj: DBATProject, result, rep=None) -> dict:
+def dbat_numbers(pj: DBATProject, result, rep=None, *, top: int = 50) -> dict:
     """The numbers of DBAT's report for the adjusted project (JSON-ready; see the module docstring).
 
     Parameters
@@ -50,6 +51,7 @@ def dbat_numbers(pj: DBATProject, result, rep=None) -> dict:
     pj : DBATProject
     result : BundleResult of ``solve(pj.problem)``
     rep : Report, optional (computed when not given)
+    top : how many of the largest image residuals to list (DBAT's ``top_count``)
     """
     from ..bundle import report as bundle_report
 
@@ -149,6 +151,13 @@ def dbat_numbers(pj: DBATProject, result, rep=None) -> dict:
     chk_prior = {int(pj.point_ids[i]): (pj.check_X[k], pj.control_sigma.get(int(pj.point_ids[i]), None))
                  for k, i in enumerate(pj.check)}
     worst = int(np.argmax(e2)) if e2.size else 0
+    big = np.argsort(-e2, kind="stable")[:top]
+    # DBAT's residual sign: projected minus measured
+    largest = [{"point": ids[int(p.pt_idx[o])], "photo": imgs[int(p.cam_idx[o])],
+                "x": float(pj.uv_px[o, 0]) if pj.uv_px is not None else float("nan"),
+                "y": float(pj.uv_px[o, 1]) if pj.uv_px is not None else float("nan"),
+                "resx": float(-res_px[o, 0]), "resy": float(-res_px[o, 1]), "res": float(np.sqrt(e2[o]))}
+               for o in big]
     est = ~p.fixed_points
     sig_px_min = float(np.min(pj.sigma_px)) if pj.sigma_px is not None and len(pj.sigma_px) else 1.0
     out = {
@@ -183,6 +192,7 @@ def dbat_numbers(pj: DBATProject, result, rep=None) -> dict:
                               "points": int(cnt_i[int(np.argmin(rms_i))])},
             "photo_rms_max": {"value": float(rms_i.max()), "photo": imgs[int(np.argmax(rms_i))],
                               "points": int(cnt_i[int(np.argmax(rms_i))])},
+            "largest": largest,
             "per_point": {str(ids[j]): float(rms_p[j]) for j in range(n_pt)},
             "per_photo": {str(imgs[k]): float(rms_i[k]) for k in range(n_img)}},
         "point_precision": {},
@@ -345,6 +355,12 @@ def dbat_report(pj: DBATProject, result, rep=None, numbers: dict | None = None) 
     a("         Photo residuals (RMS over all points in an image):")
     for w, lab in (("photo_rms_min", "Minimum"), ("photo_rms_max", "Maximum")):
         a(f"            {lab}: {r[w]['value']:.3f} pixels (photo {r[w]['photo']} over {r[w]['points']} points)")
+    if r["largest"]:
+        a(f"         Largest residuals (top {len(r['largest'])}; OP id, image id, x, y, resx, resy, resTot; "
+          "res = projected - measured, pixels):")
+        for e in r["largest"]:
+            a(f"            {e['point']}, {e['photo']}, {_g(e['x'])}, {_g(e['y'])}, {_g(e['resx'])}, {_g(e['resy'])}, "
+              f"{_g(e['res'])}")
     pp = d["point_precision"]
     if pp:
         a("      Point Precision")
@@ -386,9 +402,21 @@ def dbat_report(pj: DBATProject, result, rep=None, numbers: dict | None = None) 
               + ", ".join(f"{_g(v, 3):>8s}" for v in s) + f", {e['rays']:4d}, {e['label']}")
         diffs = np.array([np.subtract(e["X"], e["prior_X"]) for e in rows])
         dd = np.linalg.norm(diffs, axis=1)
+        a("         Diff (pos=abs diff, std=rel diff)")
+        a("             id,        x,        y,        z,       xy,      xyz,     stdx,     stdy,     stdz, rays, "
+          "label")
+        for e, df in zip(rows, diffs, strict=True):
+            rel = [f"{100 * (s1 / s0 - 1):.1f}%" if s0 > 0 else "0.0%" for s0, s1 in zip(e["prior_std"], e["std"],
+                                                                                        strict=True)]
+            a(f"         {e['id']:6d}, {df[0]:8.3f}, {df[1]:8.3f}, {df[2]:8.3f}, {np.hypot(df[0], df[1]):8.3f}, "
+              f"{np.linalg.norm(df):8.3f}, " + ", ".join(f"{v:>8s}" for v in rel) + f", {e['rays']:4d}, {e['label']}")
         i = int(np.argmax(dd))
         a(f"         {'Ctrl' if title.startswith('Ctrl') else 'Check'} point delta")
         a(f"            Max: {dd[i]:.3f} ou ({rows[i]['label']}, pt {rows[i]['id']})")
+        a("            Max X,Y,Z")
+        for ax, n_ in enumerate("XYZ"):
+            j = int(np.argmax(np.abs(diffs[:, ax])))
+            a(f"               {n_}: {abs(diffs[j, ax]):.3f} ou ({rows[j]['label']}, pt {rows[j]['id']})")
         a(f"            RMS: {np.sqrt(np.mean(dd**2)):.3f} ou (from {len(rows)} items)")
     a("End of result file")
     return "\n".join(L) + "\n"
