@@ -163,6 +163,9 @@ def test_our_report_has_dbats_layout_and_reads_back(sxb, tmp_path):
     assert back["sigma0"] == ref["sigma0"] == "1.1786" and back["redundancy"] == 1261
     assert [p["Omega"]["value"] for p in back["photos"]][0] == ref["photos"][0]["Omega"]["value"]
     assert back["control"][403] == ref["control"][403]  # X, std and the one ray, as printed
+    # the control and check sections (prior, posterior, diff, deltas) are DBAT's, line for line
+    ref_text = (SXB.parent / "result" / "report.txt").read_text()
+    assert text[text.index("      Ctrl measurements"):] == ref_text[ref_text.index("      Ctrl measurements"):]
     from photokit.bundle import report
 
     own = str(report(pj.problem, r, check_points=pj.check, check_X=pj.check_X))
@@ -216,6 +219,16 @@ def test_bad_input_names_the_file_the_line_and_the_fix(tmp_path, capsys):
     (dst / "broken.xml").write_text(SXB.read_text().replace("</cameras>", "</camera>", 1))
     with pytest.raises(ProjectFileError, match=r"broken.xml, line \d+: not well-formed XML"):
         read_dbat_xml(dst / "broken.xml")
+    pm = tmp_path / "pm.txt"
+    lines = (PM / "camcal-pmexport5.txt").read_text().splitlines()
+    lines[3] = lines[3].replace("7.4653", "seven")
+    pm.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ProjectFileError, match=r"pm.txt, line 4: .* is not a row of numbers\. Fix: repair"):
+        read_photomodeler(pm, REF / "camcal-fixed.txt")
+    bad_ctrl = tmp_path / "ctrl.txt"
+    bad_ctrl.write_text("# id,label,x,y,z\n1001,CP1,0,1\n")
+    with pytest.raises(ProjectFileError, match=r"ctrl.txt, line 2: 4 values\. Fix: write id,label,x,y,z"):
+        read_photomodeler(PM / "camcal-pmexport5.txt", bad_ctrl)
     with pytest.raises(ProjectFileError, match="no control file"):
         read_photomodeler(PM / "camcal-pmexport.txt")
     assert main(["adjust", str(PM / "camcal-pmexport.txt")]) == 2
