@@ -321,3 +321,17 @@ def test_the_largest_residuals_are_dbats_top_residuals(camcal):
     assert worst < 1.5e-6 and off <= 15, (worst, off)
     text = dbat_report(pj, r)
     assert "1003, 5, 1901.09, 1200.42, -0.412433, -0.861245, 0.954905" in text
+
+
+def test_a_camera_in_its_own_file_reads_the_same(tmp_path, sxb):
+    """<cameras><file>cam.xml</file></cameras> (a DBAT camera file, as the Roma demo uses) gives the
+    same problem as the camera inline."""
+    dst = _copy_project(tmp_path)
+    x = SXB.read_text()
+    cam = re.search(r"<camera>.*?</camera>", x, flags=re.S).group(0)
+    (dst / "cam.xml").write_text('<?xml version="1.0"?>\n<document dbat_camera_version="1.0"><cameras>'
+                                 f"{cam}</cameras></document>\n")
+    (dst / "sep.xml").write_text(x.replace(cam, "<file>cam.xml</file>"))
+    pj = read_dbat_xml(dst / "sep.xml")
+    assert pj.camera == sxb[0].camera
+    np.testing.assert_array_equal(pj.problem.cameras, sxb[0].problem.cameras)
