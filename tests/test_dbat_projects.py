@@ -129,6 +129,9 @@ def test_the_strasbourg_project_matches_dbats_report_to_the_printed_digits(sxb):
     assert (f"{pp['total_max']['value']:.2g}", pp["total_max"]["point"]) == ("0.64", 65265)
     ang = d["angles_deg"]
     assert (round(ang["OP"]["min"], 1), ang["OP"]["min_point"], round(ang["OP"]["avg"], 1)) == (12.8, 65696, 15.5)
+    pts = {e["id"]: e for e in d["points"]}
+    assert pts[403]["class"] == "CP" and pts[403]["rays"] == 1 and pts[351]["class"] == "CCP"
+    assert pts[422]["total_std"] == pytest.approx(np.sqrt(np.sum(np.square(pts[422]["std"]))))
     assert (round(ang["CP"]["min"], 1), ang["CP"]["min_point"]) == (0.0, 403)
 
 

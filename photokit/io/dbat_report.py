@@ -52,6 +52,13 @@ def dbat_numbers(pj: DBATProject, result, rep=None, *, top: int = 50) -> dict:
     result : BundleResult of ``solve(pj.problem)``
     rep : Report, optional (computed when not given)
     top : how many of the largest image residuals to list (DBAT's ``top_count``)
+
+    Returns
+    -------
+    dict
+        ``sigma0``, ``redundancy``, counts, ``camera`` (IO with std and correlations), ``photos`` (EO with
+        std and correlations), ``residuals_px``, ``point_precision``, ``angles_deg``, ``points`` (every
+        point: class, X, std, total std, rays, angle, RMS), ``control`` and ``check`` tables.
     """
     from ..bundle import report as bundle_report
 
@@ -197,6 +204,9 @@ def dbat_numbers(pj: DBATProject, result, rep=None, *, top: int = 50) -> dict:
             "per_photo": {str(imgs[k]): float(rms_i[k]) for k in range(n_img)}},
         "point_precision": {},
         "angles_deg": {},
+        "points": [{"id": ids[j], "class": str(cls[j]), "X": result.points[j].tolist(), "std": std_p[j].tolist(),
+                    "total_std": float(tot[j]), "rays": int(cnt_p[j]), "angle_deg": float(ang[j]),
+                    "rms_px": float(rms_p[j])} for j in range(n_pt)],
         "control": table(ctrl_rows, ctrl_prior),
         "check": table(pj.check, chk_prior),
     }
