@@ -338,3 +338,15 @@ def test_a_camera_in_its_own_file_reads_the_same(tmp_path, sxb):
     pj = read_dbat_xml(dst / "sep.xml")
     assert pj.camera == sxb[0].camera
     np.testing.assert_array_equal(pj.problem.cameras, sxb[0].problem.cameras)
+
+
+@pytest.mark.parametrize("folder, xml_file", [("dbat_sxb", SXB), ("dbat_camcal", CAMCAL)])
+def test_the_xml_reader_builds_the_problem_of_the_folder_reader(folder, xml_file):
+    from photokit.io import read_dbat
+
+    a, b = read_dbat(data_path(folder)).problem, read_dbat_xml(xml_file).problem
+    assert type(a.model) is type(b.model) and a.redundancy == b.redundancy
+    for name in ("cam_idx", "pt_idx", "obs", "sigma", "fixed_points", "fixed_params", "prior_points", "prior_X",
+                 "prior_sigma", "shared", "fixed_shared"):
+        np.testing.assert_allclose(np.asarray(getattr(a, name), float), np.asarray(getattr(b, name), float),
+                                   rtol=0, atol=1e-12, err_msg=name)
