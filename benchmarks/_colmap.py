@@ -24,3 +24,22 @@ def keypoint_indices(image_of_obs, n_images):
         rows = np.flatnonzero(image_of_obs == i)
         kp[rows] = np.arange(len(rows))
     return kp
+
+
+# Ceres's default stopping rule (ceres::Solver::Options), set explicitly: pycolmap's own defaults
+# (function tolerance 0, gradient tolerance 1e-4) would run Ceres by another rule than photokit's.
+CERES_DEFAULT_RULE = {"function_tolerance": 1e-6, "gradient_tolerance": 1e-10, "parameter_tolerance": 1e-8}
+
+
+def ceres_options(pycolmap, opts, threads=2, **rule):
+    """Set ``opts.ceres`` to Ceres's default stopping rule (or ``rule``), COLMAP's automatic linear
+    solver choice (DENSE_SCHUR for small blocks, SPARSE_SCHUR up to 1000 images) and ``threads``
+    threads -- the peer at its best on this two-core machine, stopping by the rule photokit uses."""
+    so = opts.ceres.solver_options
+    for k, v in {**CERES_DEFAULT_RULE, **rule}.items():
+        setattr(so, k, v)
+    so.num_threads = threads
+    so.max_num_iterations = 200
+    opts.ceres.auto_select_solver_type = True
+    opts.ceres.min_num_residuals_for_cpu_multi_threading = 1  # use the threads at every size
+    return opts

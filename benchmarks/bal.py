@@ -1,12 +1,16 @@
-"""BAL bundle adjustment: photokit against scipy.optimize.least_squares (the SciPy cookbook set-up)
-and, where installed, pycolmap's Ceres bundle adjuster -- same problems, same run.
+"""BAL bundle adjustment: photokit against pycolmap's Ceres bundle adjuster (where installed) and
+scipy.optimize.least_squares (the SciPy cookbook set-up) -- same problems, same run.
 
-For each problem it prints wall time, final cost (0.5 sum r^2, pixels), iterations, and the time
-photokit needs to reach the peer's final cost.  Usage: ``python benchmarks/bal.py [--quick]``.
+Both photokit and Ceres stop by Ceres's default rule, set explicitly on both: function tolerance
+1e-6, parameter tolerance 1e-8, gradient tolerance 1e-10 (``benchmarks/_colmap.py``;
+pycolmap's own defaults -- function tolerance 0, gradient tolerance 1e-4 -- would run it by
+another rule).  Ceres runs with COLMAP's automatic linear solver (DENSE_SCHUR here) and with one and
+with two threads; the faster is the peer's time.  For each problem it prints wall time, final cost
+(0.5 sum r^2, pixels), iterations and the ratio photokit / Ceres.  Usage:
+``python benchmarks/bal.py [--quick]``.
 
-BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1``, set before numpy is imported; DESIGN.md:
-the many small products gain nothing from threads).  Ceres keeps its own threads: COLMAP uses all
-cores above 50,000 residuals, so on Trafalgar (72,910) Ceres has two threads and photokit one.
+BLAS runs single-threaded for photokit (``OPENBLAS_NUM_THREADS=1``, set before numpy is imported;
+docs/ARCHITECTURE.md: the many small products gain nothing from threads).
 """
 
 from __future__ import annotations
@@ -67,20 +71,20 @@ def time_to_reach(result, target):
 _D = np.diag([1.0, -1.0, -1.0])
 
 
-def pycolmap_ba(problem):  # pragma: no cover -- optional peer
+def pycolmap_ba(problem, threads=2):  # pragma: no cover -- optional peer
     """pycolmap's (Ceres) bundle adjuster on the same problem; ``None`` if pycolmap is not installed.
 
     BAL's camera looks along -z (``p = -P/P_z``); COLMAP's along +z and it zeroes the residual of a
     point behind a camera.  The same camera in COLMAP's terms: ``R' = diag(1, -1, -1) R``,
     ``t' = diag(1, -1, -1) t``, observations ``(u, -v)``, model RADIAL ``(f, 0, 0, k1, k2)``.  The
     solution is mapped back and re-scored with photokit's residual (the plain BAL objective).
-    Returns ``(seconds, cost, points_behind)``.
+    Returns ``(seconds, cost, points_behind, iterations)``.
     """
     try:
         import pycolmap
     except ImportError:
         return None
-    from _colmap import add_tracks
+    from _colmap import add_tracks, ceres_options
 
     from photokit.rotation import matrix_to_rotvec, rotvec_to_matrix
 
@@ -102,9 +106,11 @@ def pycolmap_ba(problem):  # pragma: no cover -- optional peer
     opts.refine_extra_params = True
     opts.refine_principal_point = False
     opts.print_summary = False
+    ceres_options(pycolmap, opts, threads)
     t = time.perf_counter()
     summary = pycolmap.bundle_adjustment(rec, opts)
     dt = time.perf_counter() - t
+    its = _iterations(summary)
     cams, pts = problem.cameras.copy(), problem.points.copy()
     for i in range(len(cams)):
         im = rec.image(i + 1)
@@ -117,8 +123,18 @@ def pycolmap_ba(problem):  # pragma: no cover -- optional peer
     R = rotvec_to_matrix(cams[problem.cam_idx, :3])
     z = np.einsum("nij,nj->ni", R, pts[problem.pt_idx])[:, 2] + cams[problem.cam_idx, 5]
     behind = int(np.unique(problem.pt_idx[z > 0]).size)  # BAL's cameras look along -z
-    del summary
-    return dt, cost(problem, cams, pts), behind
+    return dt, cost(problem, cams, pts), behind, its
+
+
+def _iterations(summary):
+    for name in ("num_successful_steps", "iterations"):
+        v = getattr(summary, name, None)
+        if v is not None:
+            return v if isinstance(v, int) else len(v)
+    return None
+
+
+RULE = {"ftol": 1e-6, "xtol": 1e-8, "gtol": 1e-10}  # Ceres's default stopping rule
 
 
 def main():
@@ -129,32 +145,37 @@ def main():
         p = read_bal(DATA / name)
         c0 = cost(p)
         solve(p, max_iter=1)  # warm-up: the first call in a process pays scipy's imports (pycolmap's is paid too)
-        r = solve(p, max_iter=200, ftol=1e-12)
+        r = solve(p, max_iter=200, **RULE)
         print(f"\n{name}: {len(p.cameras)} cameras, {len(p.points)} points, {p.n_obs} observations, "
               f"initial cost {c0:.6g}")
-        print(f"  photokit LM+Schur : {r.seconds:8.2f} s, final cost {r.final_cost:.8g}, {r.iterations} iterations "
-              f"({r.message})")
+        print(f"  photokit LM+Schur : {r.seconds:8.2f} s, final cost {r.final_cost:.8g}, {r.iterations} iterations, "
+              f"{'converged' if r.converged else 'NOT converged'} ({getattr(r, 'termination', '-')}); Ceres's rule")
+        col = [pycolmap_ba(p, threads) for threads in (1, 2)]
+        if col[0] is None:
+            print("  pycolmap / Ceres  : not installed (pip install '.[bench]')")
+        else:
+            best = min(range(2), key=lambda k: col[k][0])
+            tc, cc, behind, its = col[best]
+            print(f"  pycolmap / Ceres  : {tc:8.2f} s ({best + 1} thread(s); {col[1 - best][0]:.2f} s with "
+                  f"{2 - best}), final cost {cc:.8g} re-scored with photokit's residual, {its} iterations; "
+                  f"{behind} point(s) behind a camera")
+            if not cc < c0:
+                print("  -> pycolmap's solution is not a solution of the BAL problem: COLMAP zeroes the residual of a "
+                      "point behind a camera, and those points drift; no time ratio is meaningful here")
+            else:
+                print(f"  -> ratio photokit / Ceres at the same stopping rule: time {r.seconds / tc:.2f}, final cost "
+                      f"{r.final_cost / cc:.6f}")
         if args.quick:
             continue
+        full = solve(p, max_iter=300, ftol=1e-12)
         ts, cs, nf = scipy_cookbook(p)
-        reach = time_to_reach(r, cs)
+        reach = time_to_reach(full, cs)
         print(f"  scipy cookbook    : {ts:8.2f} s, final cost {cs:.8g}, {nf} function evaluations")
         print(f"  photokit reaches scipy's final cost in {reach:.2f} s -> {ts / reach:.1f}x faster"
               if np.isfinite(reach) else "  photokit did not reach scipy's final cost")
-        col = pycolmap_ba(p)
-        if col is None:
-            print("  pycolmap / Ceres  : not installed (pip install '.[bench]')")
-            continue
-        tc, cc, behind = col
-        print(f"  pycolmap / Ceres  : {tc:8.2f} s, final cost {cc:.8g} re-scored with photokit's residual; "
-              f"{behind} point(s) behind a camera in its solution")
-        if not cc < c0:
-            print("  -> pycolmap's solution is not a solution of the BAL problem: COLMAP zeroes the residual of a "
-                  "point behind a camera, and those points drift; no time ratio is meaningful here")
-            continue
-        reach = time_to_reach(r, cc * (1 + 1e-9))
-        print(f"  photokit reaches Ceres's final cost in {reach:.2f} s -> ratio photokit/Ceres {reach / tc:.2f}"
-              if np.isfinite(reach) else f"  photokit's final cost is {r.final_cost / cc:.6f} x Ceres's (not reached)")
+        print(f"  photokit to ftol 1e-12: {full.seconds:.2f} s, final cost {full.final_cost:.10g}, "
+              f"{full.iterations} iterations ({getattr(full, 'termination', '-')})")
+
 
 if __name__ == "__main__":
     main()

@@ -12,11 +12,10 @@ points); one trial of image noise and initial-value perturbations (section 4.1) 
 
 Printed: wall time, final cost ``0.5 sum r^2`` (px^2; pycolmap's solution re-scored with photokit's
 residual on the same CRO problem), iterations, the errors of the recovered relative orientations
-against the truth (rotation angle in degrees, centre offset in millimetres) and the ratios.  BLAS is
-limited to one thread (COLMAP's Ceres uses one thread below ``min_num_residuals_for_cpu_multi_threading``
-= 50,000 residuals; this block has about 25,000), so the comparison is of algorithms, not of thread
-pools.  photokit stops at a relative cost change of 1e-6; COLMAP at Ceres's gradient tolerance
-(1e-4); the final costs printed show that both reach the same minimum.
+against the truth (rotation angle in degrees, centre offset in millimetres) and the ratios.  Both
+solvers stop by Ceres's default rule, set explicitly on both (function tolerance 1e-6, parameter
+tolerance 1e-8, gradient tolerance 1e-10; ``benchmarks/_colmap.py``).  photokit's BLAS has one
+thread; Ceres runs with one and with two threads and the faster counts.
 
 The centre errors of the relative orientations are large compared with the 0.20 m lever arm for
 both solvers: seen from 1000 m, a sideways shift of an oblique camera is almost exactly compensated
@@ -48,14 +47,14 @@ def rel_errors(est, truth):
     return ang[1:], 1e3 * np.linalg.norm(centres(est) - centres(truth), axis=1)[1:]
 
 
-def pycolmap_rig_ba(block):  # pragma: no cover -- optional peer
+def pycolmap_rig_ba(block, threads=2):  # pragma: no cover -- optional peer
     """pycolmap's rig bundle adjustment on the block's initial values; ``None`` without pycolmap.
     Returns ``(seconds, epochs, relative, points, iterations)`` in photokit's parametrisation."""
     try:
         import pycolmap
     except ImportError:
         return None
-    from _colmap import add_tracks, keypoint_indices
+    from _colmap import add_tracks, ceres_options, keypoint_indices
 
     rig_ = block.rig
     rec = pycolmap.Reconstruction()
@@ -94,10 +93,16 @@ def pycolmap_rig_ba(block):  # pragma: no cover -- optional peer
     opts.refine_sensor_from_rig = True
     opts.refine_rig_from_world = True
     opts.print_summary = False
+    ceres_options(pycolmap, opts, threads)
     t = time.perf_counter()
     summary = pycolmap.bundle_adjustment(rec, opts)
     dt = time.perf_counter() - t
-    its = getattr(summary, "num_successful_steps", None) if summary is not None else None
+    its = None
+    for name in ("num_successful_steps", "iterations"):
+        v = getattr(summary, name, None)
+        if v is not None:
+            its = v if isinstance(v, int) else len(v)
+            break
     epochs = block.epochs.copy()
     for e in range(block.m):
         M = rec.frame(e + 1).rig_from_world.matrix()
@@ -126,24 +131,27 @@ def main():
     print(f"block: {b.m} epochs x {b.k} cameras, {b.n} points, {len(b.obs)} image points, noise {args.noise} px; "
           f"unknowns BBA {b.unknowns('bba')}, CRO {b.unknowns('cro')}")
     pc = b.problem("cro")
-    # ftol 1e-6 (a relative cost change); both solvers reach the same final cost (printed)
-    kw = {"method": "lm", "lambda0": 1e-7, "ftol": 1e-6, "max_iter": 100}
+    # Ceres's default rule, as set on pycolmap; both solvers reach the same final cost (printed)
+    kw = {"method": "lm", "lambda0": 1e-7, "ftol": 1e-6, "xtol": 1e-8, "gtol": 1e-10, "max_iter": 100}
     solve(b.problem("cro", rig="fixed"), method="lm", max_iter=1)  # warm-up: imports, caches
     rc = solve(pc, **kw)
     pb = b.problem("bba")
     rb = solve(pb, **kw)
     a, d = rel_errors(rc.shared, truth.rig.relative)
-    print(f"  photokit CRO-BBA : {rc.seconds:7.2f} s, final cost {rc.final_cost:.8g}, {rc.iterations} iterations; "
+    print(f"  photokit CRO-BBA : {rc.seconds:7.2f} s, final cost {rc.final_cost:.8g}, {rc.iterations} iterations "
+          f"({'converged' if rc.converged else 'NOT converged'}, {getattr(rc, 'termination', '-')}); "
           f"relative orientations: max rotation error {a.max():.4f} deg, max centre error {d.max():.2f} mm")
     # BBA's implied relative orientations: per epoch G_mu G_nu^-1, averaged over the epochs (rotation: chordal mean)
     print(f"  photokit BBA     : {rb.seconds:7.2f} s, final cost {rb.final_cost:.8g}, {rb.iterations} iterations "
           f"(no rig: {b.unknowns('bba') - b.unknowns('cro')} more unknowns)")
     print(f"  -> CRO-BBA / BBA time ratio {rc.seconds / rb.seconds:.2f} (target < 1)")
-    col = pycolmap_rig_ba(b)
-    if col is None:
+    runs = [pycolmap_rig_ba(b, threads) for threads in (1, 2)]
+    if runs[0] is None:
         print("  pycolmap rig BA  : not installed (pip install '.[bench]')")
         return
-    dt, ep, rel, pts, its = col
+    best = min(range(2), key=lambda k: runs[k][0])
+    dt, ep, rel, pts, its = runs[best]
+    print(f"  (pycolmap: {runs[0][0]:.2f} s with 1 thread, {runs[1][0]:.2f} s with 2; the faster counts)")
     cc = cost(pc, ep, pts, rel)
     a2, d2 = rel_errors(rel, truth.rig.relative)
     print(f"  pycolmap rig BA  : {dt:7.2f} s, final cost {cc:.8g} (re-scored with photokit's CRO residual), "

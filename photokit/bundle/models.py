@@ -279,28 +279,30 @@ class BALModel:
         else:
             R, rows = Rt[index], table[index]
         t, f, k1, k2 = rows[:, 3:6], rows[:, 6], rows[:, 7], rows[:, 8]
-        P = (R @ X[:, :, None])[:, :, 0] + t
-        z = P[:, 2]
-        p = -P[:, :2] / z[:, None]
-        q = np.sum(p * p, axis=1)
+        P = np.einsum("nij,nj->ni", R, X) + t
+        iz = 1.0 / P[:, 2]
+        p = -P[:, :2] * iz[:, None]
+        q = p[:, 0] ** 2 + p[:, 1] ** 2
         r = 1.0 + k1 * q + k2 * q * q
         uv = (f * r)[:, None] * p
         if not jacobians:
             return uv, None, None
         n = len(X)
-        drdq = k1 + 2 * k2 * q
-        # d uv / d p = f (r I + 2 drdq p p')
-        Dp = f[:, None, None] * (r[:, None, None] * np.eye(2) + 2 * drdq[:, None, None] * p[:, :, None] * p[:, None, :])
-        dpdP = np.zeros((n, 2, 3))
-        dpdP[:, 0, 0] = -1.0 / z
-        dpdP[:, 1, 1] = -1.0 / z
-        dpdP[:, 0, 2] = P[:, 0] / z**2
-        dpdP[:, 1, 2] = P[:, 1] / z**2
-        DP = Dp @ dpdP  # (n, 2, 3)
+        # d uv / d p = f (r I + 2 r'(q) p p'), written out (2x2 symmetric)
+        a = 2.0 * f * (k1 + 2.0 * k2 * q)
+        fr = f * r
+        D00, D11, D01 = fr + a * p[:, 0] ** 2, fr + a * p[:, 1] ** 2, a * p[:, 0] * p[:, 1]
+        # DP = d uv / d P = (d uv / d p) (d p / d P), d p / d P = -(1/z) [[1, 0, p0], [0, 1, p1]]
+        DP = np.empty((n, 2, 3))
+        DP[:, 0, 0], DP[:, 0, 1], DP[:, 1, 1] = -D00 * iz, -D01 * iz, -D11 * iz
+        DP[:, 1, 0] = DP[:, 0, 1]
+        DP[:, 0, 2] = -(D00 * p[:, 0] + D01 * p[:, 1]) * iz
+        DP[:, 1, 2] = -(D01 * p[:, 0] + D11 * p[:, 1]) * iz
         JX = DP @ R
         Jr = _right_jacobian(table[:, 0:3])
         Jc = np.empty((n, 2, 9))
-        Jc[:, :, 0:3] = -(JX @ _skew(X)) @ (Jr if index is None else Jr[index])  # DP d(RX)/dw = -DP R [X]x J_r
+        # DP d(RX)/dw = -DP R [X]x J_r; the rows a' [X]x of JX [X]x are the cross products a x X
+        Jc[:, :, 0:3] = -(np.cross(JX, X[:, None, :]) @ (Jr if index is None else Jr[index]))
         Jc[:, :, 3:6] = DP
         Jc[:, :, 6] = r[:, None] * p
         Jc[:, :, 7] = (f * q)[:, None] * p

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import DegenerateConfigurationError, ShapeError, TooFewPointsError
 
-__all__ = ["Problem", "cost"]
+__all__ = ["Problem", "cost", "prior_cost"]
 
 
 def _shaped(a, dtype, shape, name, what):
@@ -276,10 +276,26 @@ class Problem:
 
 
 def cost(problem: Problem, cameras=None, points=None, shared=None) -> float:
-    """``0.5 * sum((r / sigma)^2)`` over image residuals and priors (the BAL/Ceres convention)."""
+    """``0.5 * sum((r / sigma)^2)`` over image residuals and priors (the BAL/Ceres convention; the
+    one cost definition of :mod:`photokit.engine`).
+
+    Parameters
+    ----------
+    problem : the :class:`Problem`
+    cameras, points, shared : the values to evaluate at (default: the problem's)
+
+    Returns
+    -------
+    float
+    """
     uv, _, _ = problem.evaluate(cameras, points, shared, jacobians=False)
     r = (problem.obs - uv) / problem.sigma[:, None]
-    c = 0.5 * float(np.sum(r * r))
+    return 0.5 * float(np.sum(r * r)) + prior_cost(problem, cameras, points, shared)
+
+
+def prior_cost(problem: Problem, cameras=None, points=None, shared=None) -> float:
+    """The priors' part of :func:`cost`: weighted control, GNSS/INS priors, priors on shared rows."""
+    c = 0.0
     if len(problem.prior_points):
         pts = problem.points if points is None else points
         d = (problem.prior_X - pts[problem.prior_points]) / problem.prior_sigma

@@ -23,7 +23,7 @@ defect (no control, nothing fixed) makes the reduced system singular: this is re
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from ..engine import SingularSystem, SolverOptions, Summary, minimise
 from ..errors import DatumDefectError, ShapeError
 from .linear import schur_step
 from .normal import Structure, assemble, inner_constraint_basis, reduce_fast
-from .problem import Problem, cost
+from .problem import Problem, cost, prior_cost
 
 __all__ = ["Problem", "BundleResult", "solve", "cost"]
 
@@ -60,10 +60,22 @@ class BundleResult:
     history: tuple
     seconds: float
     method: str
-    reduced: np.ndarray | None = None  # the undamped reduced normal matrix (free camera-side params) at the solution
     shared: np.ndarray | None = None
     datum: str = "given"
     summary: Summary | None = None  # the engine's summary (termination reason, stationarity)
+    _linearisation: object = field(default=None, repr=False)
+
+    @property
+    def reduced(self) -> np.ndarray | None:
+        """The undamped reduced normal matrix of the free camera-side parameters at the solution (its
+        null space is the datum defect, if any); formed on first access, ``None`` if a point block is
+        singular."""
+        if "_reduced" not in self.__dict__:
+            lin = self._linearisation
+            red = None if lin is None else reduce_fast(lin.bp.st, lin.U, lin.V, lin.W, lin.gc, lin.gp)
+            st = None if lin is None else lin.bp.st
+            object.__setattr__(self, "_reduced", None if red is None else red[0][np.ix_(st.free_c, st.free_c)])
+        return self.__dict__["_reduced"]
 
     @property
     def termination(self):
@@ -90,8 +102,8 @@ class _Linearisation:
         self.bp = bp
         p, st = bp.problem, bp.st
         cams, pts, shr = state
-        _, self.U, self.gc, self.V, self.gp, self.W = assemble(p, st, cams, pts, shr)
-        self.cost = cost(p, cams, pts, shr)
+        r, self.U, self.gc, self.V, self.gp, self.W = assemble(p, st, cams, pts, shr)
+        self.cost = 0.5 * float(np.sum(r * r)) + prior_cost(p, cams, pts, shr)
         self.G = inner_constraint_basis(pts, st.free_pt) if bp.inner else None
         self._d = np.r_[np.diag(self.U), np.diagonal(self.V, axis1=1, axis2=2).ravel()]
 
@@ -236,9 +248,6 @@ def solve(problem: Problem, *, options: SolverOptions | None = None, datum: str 
     bp = _BundleProblem(problem, datum == "inner")
     state0 = (problem.cameras.copy(), problem.points.copy(), problem.shared.copy())
     (cams, pts, shr), lin, summary = minimise(bp, state0, opts)
-    # the undamped reduced system at the solution (its null space is the datum defect, if any)
-    reduced = reduce_fast(bp.st, lin.U, lin.V, lin.W, lin.gc, lin.gp)
-    Sf = None if reduced is None else reduced[0][np.ix_(bp.st.free_c, bp.st.free_c)]
     red = problem.redundancy
     if datum == "inner":
         red += 7  # the seven constraints are equations too: the free network's defect is not unknowns
@@ -246,6 +255,6 @@ def solve(problem: Problem, *, options: SolverOptions | None = None, datum: str 
     return BundleResult(cameras=cams, points=pts, initial_cost=summary.initial_cost, final_cost=summary.final_cost,
                         sigma0=sigma0, redundancy=red, n_unknowns=problem.n_unknowns, iterations=summary.iterations,
                         converged=summary.converged, message=summary.message, history=summary.history,
-                        seconds=time.perf_counter() - t0, method=summary.method, reduced=Sf,
+                        seconds=time.perf_counter() - t0, method=summary.method, _linearisation=lin,
                         shared=shr if problem.shared.size else None, datum="inner" if datum == "inner" else "given",
                         summary=summary)
