@@ -25,8 +25,18 @@ __all__ = ["Structure", "columns", "assemble", "inv3", "point_inverses", "reduce
 
 
 def columns(p: Problem):
-    """The camera-side columns each observation touches, ``(n_obs, q)``, in the vector
-    ``[cameras.ravel(), shared.ravel()]``; its length and which of its entries are fixed."""
+    """The camera-side columns each observation touches.
+
+    Parameters
+    ----------
+    p : Problem
+
+    Returns
+    -------
+    (cols, nc, fixed)
+        ``cols`` (n_obs, q) indices into the camera-side vector ``[cameras.ravel(), shared.ravel()]``,
+        its length ``nc`` and the (nc,) bool mask of its fixed entries
+    """
     pc = p.model.n_params
     ps = p.shared.shape[1] if p.shared.size else 0
     n0 = len(p.cameras) * pc
@@ -174,6 +184,21 @@ class Structure:
 
 
 def assemble(p: Problem, st: Structure, cameras, points, shared=None):
+    """The whitened residuals and the normal-equation blocks at the given values.
+
+    Parameters
+    ----------
+    p : Problem; st : its Structure
+    cameras, points, shared : the values to linearise at
+
+    Returns
+    -------
+    (r, U, gc, V, gp, W)
+        ``r`` (n_obs, 2) residuals ``(obs - uv) / sigma``; ``U`` (nc, nc) and ``gc`` (nc,) the camera-side
+        block and gradient (priors included); ``V`` (n_points, 3, 3) and ``gp`` (n_points, 3) the point
+        blocks (fixed points: zero); ``W`` (m, q, 3) the per-observation camera-point blocks of the
+        observations of free points
+    """
     shared = p.shared if shared is None else shared
     uv, Jc, JX = p.evaluate(cameras, points, shared)
     s = 1.0 / p.sigma
@@ -231,7 +256,17 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
 
 
 def inv3(A):
-    """Batched inverse of 3x3 blocks (closed form)."""
+    """Batched inverse of 3x3 blocks (closed form).
+
+    Parameters
+    ----------
+    A : (n, 3, 3) ndarray
+
+    Returns
+    -------
+    (inverse, det)
+        (n, 3, 3) inverses (inf/nan where ``det == 0``; the caller reports it) and (n,) determinants
+    """
     a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
     d, e, f = A[:, 1, 0], A[:, 1, 1], A[:, 1, 2]
     g, h, i = A[:, 2, 0], A[:, 2, 1], A[:, 2, 2]
@@ -245,7 +280,18 @@ def inv3(A):
 
 
 def point_inverses(st, V):
-    """``V^-1`` block by block for the free points (zero for fixed ones); ``None`` if one is singular."""
+    """``V^-1`` block by block for the free points.
+
+    Parameters
+    ----------
+    st : Structure; V : (n_points, 3, 3) point blocks
+
+    Returns
+    -------
+    ndarray or None
+        (n_points, 3, 3) inverses (zero for fixed points); ``None`` if a free point's block is not
+        positive definite (a point its rays do not determine)
+    """
     free = st.free_pt
     Vinv = np.zeros_like(V)
     Vi, det = inv3(V[free])
@@ -256,8 +302,18 @@ def point_inverses(st, V):
 
 
 def reduce(p, st, U, V, W):
-    """The reduced camera system ``S = U - W V^-1 W'`` (all camera-side columns), with ``V^-1`` and
-    the sparse ``Y = W V^-1`` and ``W``; ``None`` if a point block is singular."""
+    """The reduced camera system ``S = U - W V^-1 W'`` over all camera-side columns.
+
+    Parameters
+    ----------
+    p : Problem; st : Structure; U, V, W : blocks from :func:`assemble`
+
+    Returns
+    -------
+    (S, Vinv, Y, W) or None
+        ``S`` (nc, nc) dense, ``Vinv`` the point-block inverses, ``Y = W V^-1`` and ``W`` as sparse
+        (nc, 3 n_points) matrices; ``None`` if a point block is singular
+    """
     Vinv = point_inverses(st, V)
     if Vinv is None:
         return None
@@ -269,9 +325,21 @@ def reduce(p, st, U, V, W):
 
 
 def reduce_fast(st, U, V, W, gc, gp):
-    """``S = U - W V^-1 W'`` and ``b = gc - W V^-1 gp``; returns ``(S, b, Vinv, Y)`` or ``None`` if a
-    point block is singular.  Few images, no shared block: one GEMM per image pair over the pre-sorted
-    observation pairs; otherwise one sparse product over the pattern fixed in :class:`Structure`."""
+    """The reduced camera system and its right-hand side, the fast way.
+
+    Few images and no shared block: one GEMM per image pair over the pre-sorted observation pairs;
+    otherwise one sparse product over the pattern fixed in :class:`Structure`.
+
+    Parameters
+    ----------
+    st : Structure; U, gc, V, gp, W : blocks from :func:`assemble` (``V`` possibly damped)
+
+    Returns
+    -------
+    (S, b, Vinv, Y) or None
+        ``S = U - W V^-1 W'``, ``b = gc - W V^-1 gp``, the point-block inverses and ``Y = W V^-1`` per
+        observation (m, q, 3); ``None`` if a point block is singular
+    """
     Vinv = point_inverses(st, V)
     if Vinv is None:
         return None
@@ -301,10 +369,20 @@ def reduce_fast(st, U, V, W, gc, gp):
 
 
 def inner_constraint_basis(points, free=None):
-    """The 7 inner-constraint directions (3 translations, 3 rotations, scale) of the object points
-    ``(n, 3)`` as ``(n, 3, 7)``, about their centroid and in units of their spread (zero rows for
-    points outside ``free``).  ``G' dX = 0`` removes the similarity datum defect (minimum norm of the
-    point corrections)."""
+    """The 7 inner-constraint directions (3 translations, 3 rotations, scale) of the object points.
+
+    ``G' dX = 0`` removes the similarity datum defect (minimum norm of the point corrections).
+
+    Parameters
+    ----------
+    points : (n, 3) array_like
+    free : (n,) bool, optional -- the points the constraints act on (default all)
+
+    Returns
+    -------
+    (n, 3, 7) ndarray
+        about the centroid of the free points and in units of their spread; zero rows for the others
+    """
     X = np.asarray(points, float)
     free = np.ones(len(X), bool) if free is None else np.asarray(free, bool)
     c = X[free].mean(axis=0)
@@ -322,8 +400,18 @@ def inner_constraint_basis(points, free=None):
 
 def bordered(st, Y, Vinv, G):
     """The blocks that border the reduced system for inner constraints on the points,
-    ``[[S, -E], [-E', -H]]`` with ``E = W V^-1 G`` (from ``Y = W V^-1`` per observation) and
-    ``H = G' V^-1 G`` (chapter 06; the Schur complement of the constrained normal equations)."""
+    ``[[S, -E], [-E', -H]]`` (chapter 06; the Schur complement of the constrained normal equations).
+
+    Parameters
+    ----------
+    st : Structure; Y : (m, q, 3) ``W V^-1`` per observation; Vinv : point-block inverses;
+    G : (n_points, 3, 7) from :func:`inner_constraint_basis`
+
+    Returns
+    -------
+    (E, H)
+        ``E = W V^-1 G`` (nc, 7) and ``H = G' V^-1 G`` (7, 7)
+    """
     E = np.zeros((st.nc, 7))
     np.add.at(E, st.o_cols, Y @ G[st.o_pt])
     H = np.einsum("nki,nkl,nlj->ij", G, Vinv, G)

@@ -249,14 +249,39 @@ class Problem:
         return int(2 * self.n_obs + 3 * len(self.prior_points) + n_cam_priors + n_sh_priors - self.n_unknowns)
 
     def replace(self, **changes) -> Problem:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        changes : field values (e.g. ``cameras=...``, ``sigma=...``); masks that no longer fit the new
+            shapes must be given too (``fixed_params=None`` resets them)
+
+        Returns
+        -------
+        Problem
+
+        Raises
+        ------
+        ShapeError : a field that does not fit
+        """
         import dataclasses
 
         return dataclasses.replace(self, **changes)
 
     def evaluate(self, cameras=None, points=None, shared=None, *, jacobians=True):
-        """``(uv, J_cam, J_X)`` at the given (default: current) values; ``J_cam`` has the columns of
-        the image row and then those of the shared row."""
+        """Predictions and Jacobians of every observation.
+
+        Parameters
+        ----------
+        cameras, points, shared : the values (default: the problem's)
+        jacobians : also return the Jacobians
+
+        Returns
+        -------
+        (uv, J_cam, J_X)
+            (n_obs, 2) predictions; (n_obs, 2, q) the Jacobian with respect to the image row and then the
+            shared row; (n_obs, 2, 3) with respect to the point (``None`` without ``jacobians``)
+        """
         cameras = self.cameras if cameras is None else cameras
         points = self.points if points is None else points
         kw = {}
@@ -294,7 +319,16 @@ def cost(problem: Problem, cameras=None, points=None, shared=None) -> float:
 
 
 def prior_cost(problem: Problem, cameras=None, points=None, shared=None) -> float:
-    """The priors' part of :func:`cost`: weighted control, GNSS/INS priors, priors on shared rows."""
+    """The priors' part of :func:`cost`: weighted control, GNSS/INS priors, priors on shared rows.
+
+    Parameters
+    ----------
+    problem : Problem; cameras, points, shared : the values (default: the problem's)
+
+    Returns
+    -------
+    float
+    """
     c = 0.0
     if len(problem.prior_points):
         pts = problem.points if points is None else points

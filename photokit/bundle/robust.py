@@ -27,7 +27,18 @@ __all__ = ["BundleSnooping", "normalized_residuals", "snoop_bundle", "RobustBund
 
 
 def subset(problem: Problem, keep) -> Problem:
-    """The problem with only the observations ``keep`` (boolean mask or indices)."""
+    """The problem with only some of its observations.
+
+    Parameters
+    ----------
+    problem : Problem
+    keep : (n_obs,) bool mask, or indices of the observations to keep
+
+    Returns
+    -------
+    Problem
+        validated again (a point left with no observation is an error)
+    """
     keep = np.asarray(keep)
     if keep.dtype != bool:
         m = np.zeros(problem.n_obs, bool)
@@ -51,7 +62,21 @@ class BundleSnooping:
 
 
 def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float = 0.001) -> BundleSnooping:
-    """Baarda's w-test for every image coordinate (a priori ``sigma0 = 1`` with the given sigmas)."""
+    """Baarda's w-test for every image coordinate (a priori ``sigma0 = 1`` with the given sigmas).
+
+    Parameters
+    ----------
+    problem : Problem; result : its :class:`BundleResult`
+    alpha : significance level of each test (two-sided); the critical value is ``N(0,1)``'s
+
+    Returns
+    -------
+    BundleSnooping
+
+    Raises
+    ------
+    DatumDefectError : the reduced system at the solution is singular (choose a datum first)
+    """
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
     from scipy.stats import norm
 

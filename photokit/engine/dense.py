@@ -19,7 +19,21 @@ __all__ = ["DenseProblem", "DenseLinearisation", "qr_solve", "whitener", "numeri
 
 
 def whitener(P: np.ndarray):
-    """A function ``w(M) = W M`` with ``W'W = P`` (``P`` (n,) weights or (n, n) positive definite)."""
+    """The whitening of weighted least squares.
+
+    Parameters
+    ----------
+    P : (n,) weights of uncorrelated observations, or an (n, n) positive definite weight matrix
+
+    Returns
+    -------
+    callable
+        ``w(M) = W M`` with ``W'W = P`` (``M`` (n,) or (n, k))
+
+    Raises
+    ------
+    ShapeError : ``P`` not positive definite
+    """
     if P.ndim == 1:
         s = np.sqrt(P)
         return lambda M: s[:, None] * M if M.ndim == 2 else s * M
@@ -77,7 +91,19 @@ def qr_solve(Aw: np.ndarray, yw: np.ndarray, names=(), rcond: float | None = Non
 
 
 def numeric_jacobian(fun: Callable, x, *, step=None) -> np.ndarray:
-    """Central finite-difference Jacobian ``d fun / d x`` (n, u); step ``eps^(1/3) max(1, |x_j|)``."""
+    """Central finite-difference Jacobian.
+
+    Parameters
+    ----------
+    fun : ``fun(x) -> (n,)``
+    x : (u,) the point
+    step : step per unknown (default ``eps^(1/3) max(1, |x_j|)``)
+
+    Returns
+    -------
+    (n, u) ndarray
+        ``d fun / d x``
+    """
     x = np.asarray(x, dtype=float)
     h = np.cbrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x)) if step is None else np.broadcast_to(step, x.shape)
     cols = []
