@@ -70,6 +70,7 @@ class Structure:
         self.cols = cols  # (n, q)
         self.q = cols.shape[1]
         self.free_pt = ~p.fixed_points
+        self.unit_sigma = bool(np.all(p.sigma == 1.0))
         self.obs_free_pt = self.free_pt[p.pt_idx]
         self.n_pt = n_pt
         self.n_img = n_img
@@ -201,10 +202,12 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
     """
     shared = p.shared if shared is None else shared
     uv, Jc, JX = p.evaluate(cameras, points, shared)
-    s = 1.0 / p.sigma
-    r = (p.obs - uv) * s[:, None]
-    Jc = Jc * s[:, None, None]
-    JX = JX * s[:, None, None]
+    r = p.obs - uv
+    if not st.unit_sigma:  # whiten (BAL problems have sigma = 1 throughout)
+        s = 1.0 / p.sigma
+        r *= s[:, None]
+        Jc = Jc * s[:, None, None]
+        JX = JX * s[:, None, None]
     if st.any_fixed:
         Jc = Jc * (~st.fixed[st.cols])[:, None, :]  # fixed parameters do not move
     JcT = np.swapaxes(Jc, 1, 2)
@@ -230,11 +233,13 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         m = st.obs_free_pt
         JXm, rm = JX[m], r[m]
         Vf, gf = st.V_flat.reshape(-1, 9)[m].ravel(), st.gp_flat.reshape(-1, 3)[m].ravel()
-    JXmT = np.swapaxes(JXm, 1, 2)
-    # (np.bincount of no observations is int64: every point fixed, a set of resections)
-    V = np.bincount(Vf, weights=(JXmT @ JXm).ravel(), minlength=9 * st.n_pt).astype(float).reshape(st.n_pt, 3, 3)
-    gp = np.bincount(gf, weights=(JXmT @ rm[:, :, None]).ravel(), minlength=3 * st.n_pt).astype(float).reshape(
-        st.n_pt, 3)
+    # two image coordinates: J'J and J'r written out (faster than batched matmul on these shapes);
+    # np.bincount of no observations is int64 (every point fixed, a set of resections)
+    a0, a1 = JXm[:, 0, :], JXm[:, 1, :]
+    VV = a0[:, :, None] * a0[:, None, :] + a1[:, :, None] * a1[:, None, :]
+    V = np.bincount(Vf, weights=VV.ravel(), minlength=9 * st.n_pt).astype(float).reshape(st.n_pt, 3, 3)
+    gg = a0 * rm[:, 0, None] + a1 * rm[:, 1, None]
+    gp = np.bincount(gf, weights=gg.ravel(), minlength=3 * st.n_pt).astype(float).reshape(st.n_pt, 3)
     if len(p.prior_points):
         w = 1.0 / p.prior_sigma**2
         idx = p.prior_points
