@@ -121,7 +121,14 @@ class Structure:
         order = np.argsort(p.pt_idx[o], kind="stable")
         pts_sorted = p.pt_idx[o][order]
         kmax = int(np.bincount(pts_sorted).max(initial=1)) if len(o) else 1
-        A_list, B_list = [np.arange(len(o))], [np.arange(len(o))]
+        # each observation with itself: with the observations sorted by image these terms are one
+        # contiguous GEMM per image (no gather); otherwise they join the gathered pairs
+        self.self_bounds = None
+        if np.all(ci_o[1:] >= ci_o[:-1]):
+            self.self_bounds = np.searchsorted(ci_o, np.arange(n_img + 1)) * 3
+            A_list, B_list = [], []
+        else:
+            A_list, B_list = [np.arange(len(o))], [np.arange(len(o))]
         for off in range(1, kmax):
             same = np.flatnonzero(pts_sorted[off:] == pts_sorted[:-off])
             if same.size == 0:
@@ -129,11 +136,17 @@ class Structure:
             a, b = order[same], order[same + off]
             A_list += [a, b]
             B_list += [b, a]
-        pa, pb = np.concatenate(A_list), np.concatenate(B_list)
+        pa = np.concatenate(A_list) if A_list else np.zeros(0, np.int64)
+        pb = np.concatenate(B_list) if B_list else np.zeros(0, np.int64)
         # the reduced matrix is symmetric: keep the pairs of the upper block triangle (ca < cb) and
         # those within one image (ca == cb, both orders); the lower blocks are their transposes
         keep = ci_o[pa] <= ci_o[pb]
         pa, pb = pa[keep], pb[keep]
+        if pa.size == 0:  # no point seen twice: no off-diagonal terms
+            e = np.zeros(0, np.int64)
+            self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
+            self.pair_cols_a = self.pair_cols_b = e
+            return
         key = ci_o[pa] * n_img + ci_o[pb]
         srt = np.argsort(key, kind="stable")
         self.pair_a, self.pair_b = pa[srt], pb[srt]
@@ -359,6 +372,11 @@ def reduce_fast(st, U, V, W, gc, gp):
         S = U.copy()
         bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
         pc = st.pc
+        if st.self_bounds is not None:  # each observation with itself: contiguous rows per image
+            sb = st.self_bounds
+            for c in range(st.n_img):
+                if sb[c + 1] > sb[c]:
+                    S[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] -= Yr[sb[c]:sb[c + 1]].T @ Wr[sb[c]:sb[c + 1]]
         for k in range(len(st.pair_ca)):
             s0, s1 = bounds[k], bounds[k + 1]
             ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
