@@ -113,6 +113,7 @@ class Structure:
         # Schur blocks are one batched matmul over these pairs and a segmented sum
         o = self.o
         ci_o = p.cam_idx[o]
+        self.self_bounds = None
         if len(o) == 0:  # every point is fixed (a set of resections): no off-diagonal blocks
             e = np.zeros(0, np.int64)
             self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
@@ -123,7 +124,6 @@ class Structure:
         kmax = int(np.bincount(pts_sorted).max(initial=1)) if len(o) else 1
         # each observation with itself: with the observations sorted by image these terms are one
         # contiguous GEMM per image (no gather); otherwise they join the gathered pairs
-        self.self_bounds = None
         if np.all(ci_o[1:] >= ci_o[:-1]):
             self.self_bounds = np.searchsorted(ci_o, np.arange(n_img + 1)) * 3
             A_list, B_list = [], []
