@@ -248,3 +248,34 @@ def test_cli_adjust_exit_codes(tmp_path, capsys):
     bad = tmp_path / "bad.txt"
     bad.write_text("not a BAL file\n")
     assert main(["adjust", str(bad)]) == 2
+
+
+# ----------------------------------------------------------------------------- properties
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as hs  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(hs.floats(-6, 6), hs.floats(-6, 6), hs.floats(-4, 4), hs.integers(0, 10_000))
+def test_stationarity_and_convergence_do_not_depend_on_units(log_d0, log_d1, log_w, seed):
+    """Reparametrise the unknowns (x = D z) and rescale the observations (y -> w y): the engine's
+    stationarity, its verdict and its solution (mapped back) are the same."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2, 25)
+    y = 2.0 * np.exp(-0.8 * t) + 0.3 + 0.01 * rng.normal(size=t.size)
+    f = lambda x: x[0] * np.exp(x[1] * t) + x[2]  # noqa: E731
+    J = lambda x: np.column_stack([np.exp(x[1] * t), x[0] * t * np.exp(x[1] * t), np.ones_like(t)])  # noqa: E731
+    d = np.array([10.0**log_d0, 10.0**log_d1, 1.0])
+    w = 10.0**log_w
+    x0 = np.array([1.0, -0.5, 0.0])
+    a = lsq.adjust_nonlinear(f, x0, y, jac=J, on_failure="return")
+    b = lsq.adjust_nonlinear(lambda z: w * f(d * z), x0 / d, w * y, jac=lambda z: w * J(d * z) * d,
+                             on_failure="return")
+    assert a.converged and b.converged
+    np.testing.assert_allclose(d * b.x, a.x, rtol=1e-6, atol=1e-9)
+    assert b.summary.final_cost == pytest.approx(w**2 * a.summary.final_cost, rel=1e-8)
+    # the stationarity at the same point is the same number in both units
+    pa = DenseProblem(f, y, np.ones(t.size), J)
+    pb = DenseProblem(lambda z: w * f(d * z), w * y, np.ones(t.size), lambda z: w * J(d * z) * d)
+    xs = a.x + 0.01
+    assert pb.linearise(xs / d).stationarity() == pytest.approx(pa.linearise(xs).stationarity(), rel=1e-6)
