@@ -123,3 +123,16 @@ def coordinate_weights(weights, n: int, k: int):
     if w.shape in ((n, k), (k * n,)):
         return w.ravel()
     raise ShapeError(f"weights must be ({n},) per point, ({n}, {k}) or ({k * n},) per coordinate, got {w.shape}.")
+
+
+def row_index(index, n_rows: int, what: str = "index") -> np.ndarray:
+    """``index`` as int64 row indices (default: every row), checked against ``n_rows``."""
+    if index is None:
+        return np.arange(n_rows)
+    i = np.asarray(index)
+    if i.ndim != 1 or (i.size and not np.issubdtype(i.dtype, np.integer)):
+        raise ShapeError(f"{what} must be a 1-D array of integer row indices, got shape {i.shape}, dtype {i.dtype}.")
+    i = i.astype(np.int64)
+    if i.size and (i.min() < 0 or i.max() >= n_rows):
+        raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
+    return i

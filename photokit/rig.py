@@ -39,6 +39,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ._validate import row_index
 from .errors import ShapeError
 from .rotation import euler_jacobian, euler_to_matrix, matrix_to_euler, matrix_to_quaternion, quaternion_to_matrix
 
@@ -137,19 +138,6 @@ def cro_blocks(X, g_nu, g_tau=None) -> dict:
     J_D = np.concatenate([D @ _dR_times(DRt, P), D], axis=2)
     J_E = D @ Rt @ Rn
     return {"J_C": J_C, "J_D": J_D, "J_E": J_E, "x": Xp[:, :2] / Xp[:, 2:3]}
-
-
-def _rows(index, n_rows: int, what: str) -> np.ndarray:
-    """``index`` as int64 row indices (default: every row), checked against ``n_rows``."""
-    if index is None:
-        return np.arange(n_rows)
-    i = np.asarray(index)
-    if i.ndim != 1 or (i.size and not np.issubdtype(i.dtype, np.integer)):
-        raise ShapeError(f"{what} must be a 1-D array of integer row indices, got shape {i.shape}, dtype {i.dtype}.")
-    i = i.astype(np.int64)
-    if i.size and (i.min() < 0 or i.max() >= n_rows):
-        raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
-    return i
 
 
 # --------------------------------------------------------------------------- the rig
@@ -281,7 +269,7 @@ class RigModel:
         g = np.asarray(params, float)
         if g.ndim != 2 or g.shape[1] != 6:
             raise ShapeError(f"params must be (n, 6) pose rows, got {g.shape}.")
-        i = _rows(index, len(g), "index")
+        i = row_index(index, len(g), "index")
         Rn, tn = pose_matrix(g[i])
         C = -np.einsum("nji,nj->ni", Rn, tn)
         if not self.constrained:
@@ -296,7 +284,7 @@ class RigModel:
             if len(sh) != 1:
                 raise ShapeError("give shared_index= (the rig camera of each image) to pick the relative orientation.")
             shared_index = np.zeros(len(i), np.int64)
-        j = _rows(shared_index, len(sh), "shared_index")
+        j = row_index(shared_index, len(sh), "shared_index")
         if j.shape != i.shape:
             raise ShapeError(f"shared_index must have one entry per image ({len(i)}), got {j.shape}.")
         c_tau = centres(sh)[j]

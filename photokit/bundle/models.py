@@ -34,6 +34,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from .._validate import row_index
 from ..errors import ShapeError
 from ..rotation import euler_jacobian, euler_to_matrix, opk_jacobian, opk_to_matrix, rotvec_to_matrix
 
@@ -130,23 +131,10 @@ def _table(params, n_params, what="params"):
     return a
 
 
-def _index(index, n_rows, what="index"):
-    """``index`` as int64 (default ``arange(n_rows)``), checked against ``n_rows``."""
-    if index is None:
-        return np.arange(n_rows)
-    i = np.asarray(index)
-    if i.ndim != 1 or (i.size and not np.issubdtype(i.dtype, np.integer)):
-        raise ShapeError(f"{what} must be a 1-D array of integer row indices, got shape {i.shape}, dtype {i.dtype}.")
-    i = i.astype(np.int64)
-    if i.size and (i.min() < 0 or i.max() >= n_rows):
-        raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
-    return i
-
-
 def _rows_of(params, n_params, index):
     """The image rows ``params[index]`` (every row by default), validated."""
     t = _table(params, n_params)
-    return t[_index(index, len(t))]
+    return t[row_index(index, len(t))]
 
 
 def _right_jacobian(w):
@@ -639,26 +627,5 @@ class SelfCalibrationModel:
         Jc[:, :, 11:16] = B @ Cd
         return uv, Jc, BG @ JXi
 
-    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
-        """Projection centres: the ``X0`` columns of the image rows (the interior does not move them).
-
-        Parameters
-        ----------
-        params : (n_images, 6) array_like
-            Image rows.
-        shared : ignored
-            Interior rows do not change the centre.
-        index : (n,) int array_like, optional
-            The image of each requested centre (default: every image).
-        shared_index : ignored
-
-        Returns
-        -------
-        (n, 3) ndarray
-
-        Raises
-        ------
-        ShapeError
-            If ``params`` is not ``(n, 6)`` or ``index`` refers to a missing image.
-        """
-        return _rows_of(params, self.n_params, index)[:, 3:6].copy()
+    # the X0 columns of the image rows, as for CollinearityModel: interior rows do not move the centre
+    centres = CollinearityModel.centres
