@@ -25,8 +25,18 @@ __all__ = ["Structure", "columns", "assemble", "inv3", "point_inverses", "reduce
 
 
 def columns(p: Problem):
-    """The camera-side columns each observation touches, ``(n_obs, q)``, in the vector
-    ``[cameras.ravel(), shared.ravel()]``; its length and which of its entries are fixed."""
+    """The camera-side columns each observation touches.
+
+    Parameters
+    ----------
+    p : Problem
+
+    Returns
+    -------
+    (cols, nc, fixed)
+        ``cols`` (n_obs, q) indices into the camera-side vector ``[cameras.ravel(), shared.ravel()]``,
+        its length ``nc`` and the (nc,) bool mask of its fixed entries
+    """
     pc = p.model.n_params
     ps = p.shared.shape[1] if p.shared.size else 0
     n0 = len(p.cameras) * pc
@@ -60,6 +70,7 @@ class Structure:
         self.cols = cols  # (n, q)
         self.q = cols.shape[1]
         self.free_pt = ~p.fixed_points
+        self.unit_sigma = bool(np.all(p.sigma == 1.0))
         self.obs_free_pt = self.free_pt[p.pt_idx]
         self.n_pt = n_pt
         self.n_img = n_img
@@ -102,6 +113,7 @@ class Structure:
         # Schur blocks are one batched matmul over these pairs and a segmented sum
         o = self.o
         ci_o = p.cam_idx[o]
+        self.self_bounds = None
         if len(o) == 0:  # every point is fixed (a set of resections): no off-diagonal blocks
             e = np.zeros(0, np.int64)
             self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
@@ -110,7 +122,13 @@ class Structure:
         order = np.argsort(p.pt_idx[o], kind="stable")
         pts_sorted = p.pt_idx[o][order]
         kmax = int(np.bincount(pts_sorted).max(initial=1)) if len(o) else 1
-        A_list, B_list = [np.arange(len(o))], [np.arange(len(o))]
+        # each observation with itself: with the observations sorted by image these terms are one
+        # contiguous GEMM per image (no gather); otherwise they join the gathered pairs
+        if np.all(ci_o[1:] >= ci_o[:-1]):
+            self.self_bounds = np.searchsorted(ci_o, np.arange(n_img + 1)) * 3
+            A_list, B_list = [], []
+        else:
+            A_list, B_list = [np.arange(len(o))], [np.arange(len(o))]
         for off in range(1, kmax):
             same = np.flatnonzero(pts_sorted[off:] == pts_sorted[:-off])
             if same.size == 0:
@@ -118,11 +136,17 @@ class Structure:
             a, b = order[same], order[same + off]
             A_list += [a, b]
             B_list += [b, a]
-        pa, pb = np.concatenate(A_list), np.concatenate(B_list)
+        pa = np.concatenate(A_list) if A_list else np.zeros(0, np.int64)
+        pb = np.concatenate(B_list) if B_list else np.zeros(0, np.int64)
         # the reduced matrix is symmetric: keep the pairs of the upper block triangle (ca < cb) and
         # those within one image (ca == cb, both orders); the lower blocks are their transposes
         keep = ci_o[pa] <= ci_o[pb]
         pa, pb = pa[keep], pb[keep]
+        if pa.size == 0:  # no point seen twice: no off-diagonal terms
+            e = np.zeros(0, np.int64)
+            self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
+            self.pair_cols_a = self.pair_cols_b = e
+            return
         key = ci_o[pa] * n_img + ci_o[pb]
         srt = np.argsort(key, kind="stable")
         self.pair_a, self.pair_b = pa[srt], pb[srt]
@@ -174,12 +198,29 @@ class Structure:
 
 
 def assemble(p: Problem, st: Structure, cameras, points, shared=None):
+    """The whitened residuals and the normal-equation blocks at the given values.
+
+    Parameters
+    ----------
+    p : Problem; st : its Structure
+    cameras, points, shared : the values to linearise at
+
+    Returns
+    -------
+    (r, U, gc, V, gp, W)
+        ``r`` (n_obs, 2) residuals ``(obs - uv) / sigma``; ``U`` (nc, nc) and ``gc`` (nc,) the camera-side
+        block and gradient (priors included); ``V`` (n_points, 3, 3) and ``gp`` (n_points, 3) the point
+        blocks (fixed points: zero); ``W`` (m, q, 3) the per-observation camera-point blocks of the
+        observations of free points
+    """
     shared = p.shared if shared is None else shared
     uv, Jc, JX = p.evaluate(cameras, points, shared)
-    s = 1.0 / p.sigma
-    r = (p.obs - uv) * s[:, None]
-    Jc = Jc * s[:, None, None]
-    JX = JX * s[:, None, None]
+    r = p.obs - uv
+    if not st.unit_sigma:  # whiten (BAL problems have sigma = 1 throughout)
+        s = 1.0 / p.sigma
+        r *= s[:, None]
+        Jc = Jc * s[:, None, None]
+        JX = JX * s[:, None, None]
     if st.any_fixed:
         Jc = Jc * (~st.fixed[st.cols])[:, None, :]  # fixed parameters do not move
     JcT = np.swapaxes(Jc, 1, 2)
@@ -205,11 +246,13 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         m = st.obs_free_pt
         JXm, rm = JX[m], r[m]
         Vf, gf = st.V_flat.reshape(-1, 9)[m].ravel(), st.gp_flat.reshape(-1, 3)[m].ravel()
-    JXmT = np.swapaxes(JXm, 1, 2)
-    # (np.bincount of no observations is int64: every point fixed, a set of resections)
-    V = np.bincount(Vf, weights=(JXmT @ JXm).ravel(), minlength=9 * st.n_pt).astype(float).reshape(st.n_pt, 3, 3)
-    gp = np.bincount(gf, weights=(JXmT @ rm[:, :, None]).ravel(), minlength=3 * st.n_pt).astype(float).reshape(
-        st.n_pt, 3)
+    # two image coordinates: J'J and J'r written out (faster than batched matmul on these shapes);
+    # np.bincount of no observations is int64 (every point fixed, a set of resections)
+    a0, a1 = JXm[:, 0, :], JXm[:, 1, :]
+    VV = a0[:, :, None] * a0[:, None, :] + a1[:, :, None] * a1[:, None, :]
+    V = np.bincount(Vf, weights=VV.ravel(), minlength=9 * st.n_pt).astype(float).reshape(st.n_pt, 3, 3)
+    gg = a0 * rm[:, 0, None] + a1 * rm[:, 1, None]
+    gp = np.bincount(gf, weights=gg.ravel(), minlength=3 * st.n_pt).astype(float).reshape(st.n_pt, 3)
     if len(p.prior_points):
         w = 1.0 / p.prior_sigma**2
         idx = p.prior_points
@@ -231,7 +274,17 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
 
 
 def inv3(A):
-    """Batched inverse of 3x3 blocks (closed form)."""
+    """Batched inverse of 3x3 blocks (closed form).
+
+    Parameters
+    ----------
+    A : (n, 3, 3) ndarray
+
+    Returns
+    -------
+    (inverse, det)
+        (n, 3, 3) inverses (inf/nan where ``det == 0``; the caller reports it) and (n,) determinants
+    """
     a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
     d, e, f = A[:, 1, 0], A[:, 1, 1], A[:, 1, 2]
     g, h, i = A[:, 2, 0], A[:, 2, 1], A[:, 2, 2]
@@ -245,7 +298,18 @@ def inv3(A):
 
 
 def point_inverses(st, V):
-    """``V^-1`` block by block for the free points (zero for fixed ones); ``None`` if one is singular."""
+    """``V^-1`` block by block for the free points.
+
+    Parameters
+    ----------
+    st : Structure; V : (n_points, 3, 3) point blocks
+
+    Returns
+    -------
+    ndarray or None
+        (n_points, 3, 3) inverses (zero for fixed points); ``None`` if a free point's block is not
+        positive definite (a point its rays do not determine)
+    """
     free = st.free_pt
     Vinv = np.zeros_like(V)
     Vi, det = inv3(V[free])
@@ -256,8 +320,18 @@ def point_inverses(st, V):
 
 
 def reduce(p, st, U, V, W):
-    """The reduced camera system ``S = U - W V^-1 W'`` (all camera-side columns), with ``V^-1`` and
-    the sparse ``Y = W V^-1`` and ``W``; ``None`` if a point block is singular."""
+    """The reduced camera system ``S = U - W V^-1 W'`` over all camera-side columns.
+
+    Parameters
+    ----------
+    p : Problem; st : Structure; U, V, W : blocks from :func:`assemble`
+
+    Returns
+    -------
+    (S, Vinv, Y, W) or None
+        ``S`` (nc, nc) dense, ``Vinv`` the point-block inverses, ``Y = W V^-1`` and ``W`` as sparse
+        (nc, 3 n_points) matrices; ``None`` if a point block is singular
+    """
     Vinv = point_inverses(st, V)
     if Vinv is None:
         return None
@@ -269,9 +343,21 @@ def reduce(p, st, U, V, W):
 
 
 def reduce_fast(st, U, V, W, gc, gp):
-    """``S = U - W V^-1 W'`` and ``b = gc - W V^-1 gp``; returns ``(S, b, Vinv, Y)`` or ``None`` if a
-    point block is singular.  Few images, no shared block: one GEMM per image pair over the pre-sorted
-    observation pairs; otherwise one sparse product over the pattern fixed in :class:`Structure`."""
+    """The reduced camera system and its right-hand side, the fast way.
+
+    Few images and no shared block: one GEMM per image pair over the pre-sorted observation pairs;
+    otherwise one sparse product over the pattern fixed in :class:`Structure`.
+
+    Parameters
+    ----------
+    st : Structure; U, gc, V, gp, W : blocks from :func:`assemble` (``V`` possibly damped)
+
+    Returns
+    -------
+    (S, b, Vinv, Y) or None
+        ``S = U - W V^-1 W'``, ``b = gc - W V^-1 gp``, the point-block inverses and ``Y = W V^-1`` per
+        observation (m, q, 3); ``None`` if a point block is singular
+    """
     Vinv = point_inverses(st, V)
     if Vinv is None:
         return None
@@ -286,6 +372,11 @@ def reduce_fast(st, U, V, W, gc, gp):
         S = U.copy()
         bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
         pc = st.pc
+        if st.self_bounds is not None:  # each observation with itself: contiguous rows per image
+            sb = st.self_bounds
+            for c in range(st.n_img):
+                if sb[c + 1] > sb[c]:
+                    S[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] -= Yr[sb[c]:sb[c + 1]].T @ Wr[sb[c]:sb[c + 1]]
         for k in range(len(st.pair_ca)):
             s0, s1 = bounds[k], bounds[k + 1]
             ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
@@ -301,10 +392,20 @@ def reduce_fast(st, U, V, W, gc, gp):
 
 
 def inner_constraint_basis(points, free=None):
-    """The 7 inner-constraint directions (3 translations, 3 rotations, scale) of the object points
-    ``(n, 3)`` as ``(n, 3, 7)``, about their centroid and in units of their spread (zero rows for
-    points outside ``free``).  ``G' dX = 0`` removes the similarity datum defect (minimum norm of the
-    point corrections)."""
+    """The 7 inner-constraint directions (3 translations, 3 rotations, scale) of the object points.
+
+    ``G' dX = 0`` removes the similarity datum defect (minimum norm of the point corrections).
+
+    Parameters
+    ----------
+    points : (n, 3) array_like
+    free : (n,) bool, optional -- the points the constraints act on (default all)
+
+    Returns
+    -------
+    (n, 3, 7) ndarray
+        about the centroid of the free points and in units of their spread; zero rows for the others
+    """
     X = np.asarray(points, float)
     free = np.ones(len(X), bool) if free is None else np.asarray(free, bool)
     c = X[free].mean(axis=0)
@@ -322,8 +423,18 @@ def inner_constraint_basis(points, free=None):
 
 def bordered(st, Y, Vinv, G):
     """The blocks that border the reduced system for inner constraints on the points,
-    ``[[S, -E], [-E', -H]]`` with ``E = W V^-1 G`` (from ``Y = W V^-1`` per observation) and
-    ``H = G' V^-1 G`` (chapter 06; the Schur complement of the constrained normal equations)."""
+    ``[[S, -E], [-E', -H]]`` (chapter 06; the Schur complement of the constrained normal equations).
+
+    Parameters
+    ----------
+    st : Structure; Y : (m, q, 3) ``W V^-1`` per observation; Vinv : point-block inverses;
+    G : (n_points, 3, 7) from :func:`inner_constraint_basis`
+
+    Returns
+    -------
+    (E, H)
+        ``E = W V^-1 G`` (nc, 7) and ``H = G' V^-1 G`` (7, 7)
+    """
     E = np.zeros((st.nc, 7))
     np.add.at(E, st.o_cols, Y @ G[st.o_pt])
     H = np.einsum("nki,nkl,nlj->ij", G, Vinv, G)
