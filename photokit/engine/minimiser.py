@@ -91,6 +91,14 @@ class LeastSquaresProblem(Protocol):
         """The error for undamped normal equations that cannot be solved."""
 
 
+def _marquardt_scaling(d):
+    """``diag(N)`` as Marquardt's damping weights: invariant to the units of the unknowns, so only the
+    columns with no information at all (zero: fixed or undetermined unknowns) get a floor."""
+    d = np.asarray(d, float)
+    floor = 1e-12 * max(float(d.max(initial=0.0)), 1e-300)
+    return np.where(d > 0, d, floor)
+
+
 def _resolution(problem, cost):
     """The relative change of the cost that rounding lets the cost evaluation resolve: the residuals
     ``y - f`` carry an error of a few ``eps |y|``, so the cost one of ``~ eps ||y|| ||v||``."""
@@ -142,7 +150,7 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
         d = np.asarray(lin.diagonal(), float)
         dmax = float(d.max(initial=0.0))
         if opts.damping == "marquardt":
-            D = np.maximum(d, 1e-12 * max(dmax, 1e-300))
+            D = _marquardt_scaling(d)
             lam = float(opts.lambda0)
         else:
             D = np.ones_like(d)
@@ -262,7 +270,7 @@ def minimise(problem: LeastSquaresProblem, state, options: SolverOptions | None 
             esc = _gauss_newton_escape(problem, lin, state, cost)
             d = np.asarray(lin.diagonal(), float)
             if opts.damping == "marquardt":
-                D = np.maximum(d, 1e-12 * max(float(d.max(initial=0.0)), 1e-300))
+                D = _marquardt_scaling(d)
             lam, nu = float(opts.lambda0), 2.0
             if esc is not None:
                 state, cost, size, t = esc
