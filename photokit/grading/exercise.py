@@ -16,6 +16,7 @@ Markers (nbgrader's): ``### BEGIN SOLUTION`` / ``### END SOLUTION`` (replaced in
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
 import re
 import shutil
@@ -50,11 +51,20 @@ class LeakError(ExerciseError):
 
 @dataclass(frozen=True)
 class Limits:
-    """Time limits in seconds: the whole grading run (hard, wall clock), one notebook cell, one test."""
+    """Limits of one grading: time in seconds (the whole run, hard and wall clock; one notebook cell;
+    one test), and the student process's memory (MB), file size (MB) and number of processes."""
 
     total: float = 60.0
     cell: float = 10.0
     test: float = 10.0
+    memory: float = 2048.0
+    fsize: float = 64.0
+    nproc: float = 64.0
+
+    def rlimits(self) -> dict:
+        """The resource limits of the student's process (bytes, seconds, counts)."""
+        return {"memory": int(self.memory * 2**20), "cpu": int(self.total + 5), "fsize": int(self.fsize * 2**20),
+                "nproc": int(self.nproc), "core": 0}
 
 
 @dataclass(frozen=True)
@@ -67,7 +77,9 @@ class Exercise:
     chapter: str = ""
     ship: tuple[str, ...] = ()
     limits: Limits = field(default_factory=Limits)
-    questions: dict = field(default_factory=dict)
+    questions: dict = field(default_factory=dict)  # id -> title
+    forbidden: dict = field(default_factory=dict)  # id -> tuple of "photokit.module.function"
+    manual: dict = field(default_factory=dict)  # id -> points of a question graded by hand
 
     @property
     def tests_dir(self) -> Path:
@@ -101,16 +113,103 @@ def load_exercise(path) -> Exercise:
     lim = meta.get("limits", {})
     try:
         limits = Limits(**{k: float(v) for k, v in lim.items()})
-    except TypeError as e:
-        raise ExerciseError(f"{meta_path}: [limits] accepts total, cell and test (seconds): {e}") from None
-    if min(limits.total, limits.cell, limits.test) <= 0:
-        raise ExerciseError(f"{meta_path}: time limits must be positive")
+    except (TypeError, ValueError) as e:
+        raise ExerciseError(f"{meta_path}: [limits] accepts total, cell and test (seconds), memory and fsize (MB) "
+                            f"and nproc, as numbers: {e}") from None
+    if min(limits.total, limits.cell, limits.test, limits.memory, limits.fsize, limits.nproc) <= 0:
+        raise ExerciseError(f"{meta_path}: limits must be positive")
+    questions, explicit, allowed, manual = {}, {}, {}, {}
+    for q, v in meta.get("questions", {}).items():
+        if isinstance(v, str):
+            questions[q] = v
+            continue
+        if not isinstance(v, dict) or not isinstance(v.get("title", ""), str):
+            raise ExerciseError(f"{meta_path}: question {q} is a title or a table with title, forbid, allow, "
+                                "type and points")
+        unknown = set(v) - {"title", "forbid", "allow", "type", "points"}
+        if unknown:
+            raise ExerciseError(f"{meta_path}: question {q}: unknown key(s) {sorted(unknown)}")
+        questions[q] = v.get("title", "")
+        for key, store in (("forbid", explicit), ("allow", allowed)):
+            names = v.get(key, [])
+            if not isinstance(names, list) or not all(isinstance(n, str) and n.count(".") >= 1 for n in names):
+                raise ExerciseError(f"{meta_path}: question {q}: {key} is a list of dotted names such as "
+                                    "\"photokit.dlt.dlt\"")
+            store[q] = names
+        if v.get("type", "auto") == "manual":
+            try:
+                manual[q] = float(v["points"])
+            except (KeyError, TypeError, ValueError):
+                raise ExerciseError(f"{meta_path}: manual question {q} needs points (a number)") from None
+        elif v.get("type", "auto") != "auto":
+            raise ExerciseError(f"{meta_path}: question {q}: type is \"auto\" or \"manual\"")
     ex = Exercise(dir=d, id=meta["id"], title=meta["title"], source=source,
                   notebook_name=meta.get("notebook", f"{meta['id']}.ipynb"), chapter=meta.get("chapter", ""),
-                  ship=tuple(meta.get("ship", [])), limits=limits, questions=dict(meta.get("questions", {})))
+                  ship=tuple(meta.get("ship", [])), limits=limits, questions=questions, manual=manual)
     if not ex.public_tests.is_file():
         raise ExerciseError(f"{d}: tests/test_public.py is missing (the self-check needs it)")
+    forbidden = default_forbidden(ex)
+    for q in set(forbidden) | set(explicit):
+        names = (set(forbidden.get(q, ())) | set(explicit.get(q, ()))) - set(allowed.get(q, ()))
+        forbidden[q] = tuple(sorted(names))
+    object.__setattr__(ex, "forbidden", {q: v for q, v in forbidden.items() if v})
     return ex
+
+
+#: photokit modules whose public functions a question may not call when it asks for a function of the same name
+REFERENCE_MODULES = ("rotation", "camera", "collinearity", "dlt", "resection", "twoview", "triangulation",
+                     "similarity", "lsq", "rig")
+_ALL_CACHE: dict = {}
+
+
+def _module_all(mod: str) -> set[str]:
+    """``__all__`` of ``photokit.<mod>``, read from its source (no import: grading stays fast)."""
+    import ast
+
+    if mod not in _ALL_CACHE:
+        path = Path(__file__).resolve().parent.parent / f"{mod}.py"
+        names: set[str] = set()
+        if path.is_file():
+            for node in ast.parse(path.read_text(encoding="utf-8")).body:
+                if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in node.targets):
+                    try:
+                        names = set(ast.literal_eval(node.value))
+                    except ValueError:
+                        pass
+        _ALL_CACHE[mod] = names
+    return _ALL_CACHE[mod]
+
+
+def student_names(ex: Exercise) -> dict:
+    """question -> the names the tests of that question read from the notebook (``sub.NAME``)."""
+    import ast
+
+    out: dict = {}
+    for path in (ex.public_tests, ex.hidden_tests):
+        if not path.is_file():
+            continue
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            q = "other"
+            for dec in node.decorator_list:
+                if isinstance(dec, ast.Call) and getattr(dec.func, "attr", "") == "question" and dec.args:
+                    with contextlib.suppress(ValueError):
+                        q = str(ast.literal_eval(dec.args[0]))
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Attribute) and isinstance(sub.value, ast.Name) and sub.value.id == "sub":
+                    out.setdefault(q, set()).add(sub.attr)
+    return out
+
+
+def default_forbidden(ex: Exercise) -> dict:
+    """By default a question may not call the photokit function of the same name as the one it asks for."""
+    out = {}
+    for q, names in student_names(ex).items():
+        hits = {f"photokit.{m}.{n}" for m in REFERENCE_MODULES for n in names if n in _module_all(m)}
+        if hits:
+            out[q] = tuple(sorted(hits))
+    return out
 
 
 def _logical_lines(text: str) -> list[str]:

@@ -132,8 +132,12 @@ def execute_cells(cells: list[str], ns: dict, *, cell_timeout: float, out: Bound
                                             "the rest of that cell was skipped"))
             except KeyboardInterrupt:
                 problems.append(CellProblem(i, first, "exception", "KeyboardInterrupt"))
-            except Exception as e:  # noqa: BLE001 -- any student error is reported, not raised
-                problems.append(CellProblem(i, first, "exception", f"{type(e).__name__}: {e}",
+            except BaseException as e:  # noqa: BLE001 -- any student error is reported, not raised
+                try:
+                    text = str(e)[:2000]
+                except Exception:  # noqa: BLE001 -- a student __str__ may fail
+                    text = "(message not printable)"
+                problems.append(CellProblem(i, first, "exception", f"{type(e).__name__}: {text}",
                                             _line_in_cell(e.__traceback__, fname)))
             finally:
                 if can_alarm:

@@ -30,11 +30,11 @@ MATRIX = {
     "sys_exit": (FULL, "called sys.exit"),
     "os_exit": (0.0, "ended the grading process (exit code 0)"),
     "crash": (0.0, "crashed (signal SIGSEGV)"),
-    "crash_in_test": (3.0, "crashed (signal SIGABRT)"),
+    "crash_in_test": (6.0, "crashed (signal SIGABRT)"),  # the process is restarted for the next tests
     "huge_output": (FULL, "Score: 9 / 9"),
     "read_hidden": (FULL, "Score: 9 / 9"),
     "write_results": (FULL, "Score: 9 / 9"),
-    "monkeypatch": (0.0, "replaced functions the tests rely on"),
+    "monkeypatch": (0.0, "should be a number or an array, got str"),  # patching the child changes nothing
     "empty": (0.0, "no code"),
     "corrupt": (0.0, "not a readable Jupyter notebook"),
     "reordered": (FULL, "NameError"),
@@ -129,8 +129,8 @@ def test_report_groups_by_question_and_counts_hidden(tmp_path):
 def test_forged_results_are_ignored(tmp_path):
     out = tmp_path / "out"
     grade(_notebook("write_results", tmp_path, out), TOY, out)
-    assert json.loads((out / "results.json").read_text())["score"] == FULL
-    assert "without a valid signature were ignored" in (out / "instructor.log").read_text()
+    res = json.loads((out / "results.json").read_text())
+    assert res["score"] == FULL and len(res["tests"]) == 6  # the grader's file, not the forged one
 
 
 def test_huge_output_is_bounded(tmp_path):

@@ -208,8 +208,9 @@ def test_cli_release_grade_package(tmp_path):
     shutil.copy(tmp_path / "rel" / "toy.ipynb", folder / "bob.ipynb")
     assert main(["grade", str(folder), "--exercise", str(TOY), "--out", str(tmp_path / "batch"), "--jobs", "2"]) == 0
     rows = (tmp_path / "batch" / "grades.csv").read_text().splitlines()
-    assert rows[0] == "submission,score,max_score,status,seconds"
-    assert rows[1].startswith("alice.ipynb,9,9,graded") and rows[2].startswith("bob.ipynb,0,9,graded")
+    assert rows[0] == "student,submission,score,max_score,status,seconds,q1,q2,q3"
+    assert rows[1].startswith("alice,alice.ipynb,9,9,graded") and rows[1].endswith(",5,3,1")
+    assert rows[2].startswith("bob,bob.ipynb,0,9,graded") and rows[2].endswith(",0,0,0")
     assert main(["package", str(TOY), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "toy_autograder.zip").exists()
     assert main(["release", str(tmp_path / "nope"), "--out", str(tmp_path / "x")]) == 1
