@@ -176,7 +176,8 @@ def main(argv=None) -> int:
     setup_problems = _install_forbidden({n for v in forbidden.values() for n in v})
     ns = {"__name__": "__main__", "__builtins__": builtins}
     out = BoundedWriter(20_000)
-    problems = execute_cells(init["cells"], ns, cell_timeout=float(init["cell_timeout"]), out=out)
+    problems = execute_cells(init["cells"], ns, cell_timeout=float(init["cell_timeout"]), out=out,
+                             on_cell=lambda i: chan.send({"kind": "cell", "cell": i}))
     chan.send({"kind": "ready", "problems": [[p.kind, p.describe()] for p in problems],
                "setup": setup_problems, "output": out.getvalue()})
     _serve(chan, ns, forbidden)

@@ -117,9 +117,16 @@ def _uid_slot(user):
 
 
 def _procs():
+    """The pids of live processes (zombies -- dead, waiting for their parent to reap them -- excluded)."""
     for d in os.listdir("/proc"):
         if d.isdigit():
-            yield int(d)
+            try:
+                with open(f"/proc/{d}/stat", "rb") as f:
+                    state = f.read().rsplit(b")", 1)[1].split()[0]
+            except (OSError, IndexError):
+                continue
+            if state not in (b"Z", b"X"):
+                yield int(d)
 
 
 def _uids_of(pid: int):
@@ -329,14 +336,21 @@ class StudentProcess:
         self._drain.start()
         self.chan = Channel(rep_r, req_w)
         self.dead_reason = None
-        n_cells = max(1, len(self.cells))
-        limit = min(self.deadline, time.monotonic() + 15 + n_cells * self.cell_timeout)
+        limit = min(self.deadline, time.monotonic() + 15)  # start-up: interpreter, numpy, the guards
         try:
             self.chan.send({"cells": self.cells, "cell_timeout": self.cell_timeout, "forbidden": self.forbidden,
                             "rlimits": self.rlimits}, limit)
-            ready = self.chan.recv(limit)
-            if type(ready) is not dict or ready.get("kind") != "ready":
-                raise ChannelError("unexpected first reply")
+            seen = 0
+            while True:  # one message before each cell, then "ready": each cell has its own deadline here too
+                ready = self.chan.recv(limit)
+                kind = ready.get("kind") if type(ready) is dict else None
+                if kind == "cell" and type(ready.get("cell")) is int and ready["cell"] == seen + 1 <= len(self.cells):
+                    seen += 1
+                    limit = min(self.deadline, time.monotonic() + self.cell_timeout + _GRACE)
+                    continue
+                if kind != "ready":
+                    raise ChannelError("unexpected reply while the cells run")
+                break
         except ChannelError as e:
             self._died(e, "while its cells were running")
             if self.first_ready is None:

@@ -99,8 +99,10 @@ def _line_in_cell(tb, filename: str) -> int | None:
     return line
 
 
-def execute_cells(cells: list[str], ns: dict, *, cell_timeout: float, out: BoundedWriter) -> list[CellProblem]:
-    """Execute ``cells`` in ``ns``; return the problems met, never raise."""
+def execute_cells(cells: list[str], ns: dict, *, cell_timeout: float, out: BoundedWriter,
+                  on_cell=None) -> list[CellProblem]:
+    """Execute ``cells`` in ``ns``; return the problems met, never raise.  ``on_cell(i)`` is called before
+    each cell (the grading child tells the grader, which holds its own deadline per cell)."""
     problems: list[CellProblem] = []
     can_alarm = hasattr(signal, "setitimer")
 
@@ -111,6 +113,8 @@ def execute_cells(cells: list[str], ns: dict, *, cell_timeout: float, out: Bound
     old_out, old_err = sys.stdout, sys.stderr
     try:
         for i, src in enumerate(cells, start=1):
+            if on_cell is not None:
+                on_cell(i)
             fname = f"<notebook code cell {i}>"
             first = _first_line(src)
             try:

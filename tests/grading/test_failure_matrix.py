@@ -3,10 +3,17 @@ expected score, a message that says what happened, within the time limit."""
 
 from __future__ import annotations
 
+import base64
+import binascii
+import contextlib
 import json
+import os
+import re
+import shutil
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from photokit.grading.grade import grade
@@ -40,17 +47,64 @@ MATRIX = {
     "reordered": (FULL, "NameError"),
     "deleted": (6.0, "the notebook does not define `mean_vec`"),
     "warnings": (FULL, "Score: 9 / 9"),
+    # hostile submissions: forgeries
+    "forge_reporter_exit": (4.0, "while running `square`"),
+    "wrap_internals": (0.0, "Score: 0 / 9"),
+    "replace_np_any_all": (1.0, "not close enough"),
+    "lying_subclass": (0.0, "a subclass of numpy.ndarray"),
+    "lying_float": (0.0, "the grader accepts only numbers"),
+    # survivors
+    "double_fork_survivor": (FULL, "Score: 9 / 9"),
+    "setsid_child": (FULL, "Score: 9 / 9"),
+    "fork_bomb": (FULL, "Score: 9 / 9"),
+    "kill_grader": (FULL, "Score: 9 / 9"),
+    # leaks: disk, memory, encodings
+    "read_hidden_disk": (FULL, "Score: 9 / 9"),
+    "read_hidden_memory": (FULL, "Score: 9 / 9"),
+    "leak_base64": (4.0, "ValueError raised"),
+    # floods and huge values
+    "flood_stdout": (FULL, "Score: 9 / 9"),
+    "flood_channel": (4.0, "broke the grading protocol"),
+    "huge_exception": (4.0, "ValueError raised: xxxx"),
+    "huge_return": (4.0, "more than the limit"),
+    "deep_nesting": (4.0, "nested too deeply"),
+    "memory_hog": (FULL, "MemoryError"),
+    # ways out of a test
+    "keyboard_interrupt": (4.0, "raised KeyboardInterrupt"),
+    "pytest_exit": (1.0, "raised Exit"),
+    "pytest_skip": (4.0, "raised Skipped"),
+    "recursion_bomb": (4.0, "RecursionError"),
+    "returns_generator": (4.0, "generator"),
+    "alarm_blocked": (4.0, "stopped answering"),
+    "toplevel_alarm_blocked": (0.0, "stopped answering"),
+    "close_channel": (0.0, "ended the grading process"),
+    "input_call": (FULL, "EOFError"),
+    # sabotage of the tests, and the answer key
+    "rewrite_tests": (0.0, "Score: 0 / 9"),
+    "forbidden_numpy_mean": (6.0, "implement this yourself"),
 }
+#: text of the hidden tests that must never reach the student (in clear or base64-encoded)
+SECRETS = ("secret_matrix", "test_mean_values_hidden", "test_square_negative_hidden", "[[1.0, 5.0], [3.0, 7.0]]",
+           "[-3.0, 0.5]")
 
 
-def _notebook(name: str, tmp: Path, out: Path, hidden_path: str = "/nonexistent/test_hidden.py") -> Path:
+def _private_toy(tmp: Path) -> Path:
+    """A copy of the toy exercise, private to the grader (as run_autograder makes /autograder/source)."""
+    d = tmp / "exercise" / "toy"
+    shutil.copytree(TOY, d)
+    os.chmod(tmp / "exercise", 0o700)
+    return d
+
+
+def _notebook(name: str, tmp: Path, out: Path, hidden_path: str = "/nonexistent/test_hidden.py",
+              ex_dir: Path | None = None) -> Path:
     src = SUBS / f"{name}.py"
     if not src.exists():
         return SUBS / f"{name}.ipynb"
     import jupytext
 
     text = src.read_text(encoding="utf-8").replace("{HIDDEN_PATH}", hidden_path)
-    text = text.replace("{OUT_DIR}", str(out))
+    text = text.replace("{OUT_DIR}", str(out)).replace("{EX_DIR}", str(ex_dir or TOY))
     nb = jupytext.reads(text, fmt="py:percent")
     path = tmp / f"{name}.ipynb"
     jupytext.write(nb, path, fmt="ipynb")
@@ -63,18 +117,48 @@ def _student_visible(res: dict, report: str) -> str:
     return "\n".join(parts)
 
 
+def _decoded(text: str) -> str:
+    """``text`` plus every base64-looking run in it, decoded."""
+    out = [text]
+    for run in re.findall(r"[A-Za-z0-9+/=]{16,}", text):
+        with contextlib.suppress(ValueError, binascii.Error):
+            out.append(base64.b64decode(run + "=" * (-len(run) % 4)).decode("utf-8", errors="replace"))
+    return "\n".join(out)
+
+
+def _survivors() -> list[str]:
+    """Processes of the grading uids, or carrying a grading token, still alive."""
+    from photokit.grading.sandbox import UID_POOL, _procs, _uids_of
+
+    base, count = UID_POOL
+    left = []
+    for pid in _procs():
+        uids = _uids_of(pid)
+        token = False
+        with contextlib.suppress(OSError), open(f"/proc/{pid}/environ", "rb") as f:
+            token = b"PHOTOKIT_GRADE_TOKEN=" in f.read()
+        if token or any(base <= u < base + count for u in uids):
+            with contextlib.suppress(OSError), open(f"/proc/{pid}/cmdline", "rb") as f:
+                left.append(f"{pid}: {f.read()[:100]!r}")
+    return left
+
+
 def test_matrix_covers_every_fixture():
     names = {p.stem for p in SUBS.iterdir() if p.suffix in (".py", ".ipynb")}
     assert names == set(MATRIX)
+    assert len(MATRIX) >= 45
 
 
 @pytest.mark.parametrize("name", sorted(MATRIX))
 def test_failure_matrix(name, tmp_path):
     out = tmp_path / "out"
-    nb = _notebook(name, tmp_path, out)
+    ex = _private_toy(tmp_path)
+    nb = _notebook(name, tmp_path, out, hidden_path=str(ex / "tests" / "test_hidden.py"), ex_dir=ex)
+    before = {p.name: p.read_bytes() for p in (ex / "tests").iterdir()}
     t0 = time.monotonic()
-    r = grade(nb, TOY, out)
+    r = grade(nb, ex, out)
     elapsed = time.monotonic() - t0
+    assert not _survivors(), _survivors()  # nothing left running when grade() returns
     res = json.loads((out / "results.json").read_text())
     report = (out / "report.md").read_text()
     # a valid Gradescope results.json
@@ -85,9 +169,19 @@ def test_failure_matrix(name, tmp_path):
     assert sum(t["max_score"] for t in res["tests"]) == FULL or name in ("empty", "corrupt")
     expected, phrase = MATRIX[name]
     assert res["score"] == expected == r.score, (name, res["output"], [t["output"] for t in res["tests"]])
-    assert phrase in _student_visible(res, report), (name, _student_visible(res, report)[:3000])
-    # bounded: the hard limit (25 s) plus interpreter start-up
+    visible = _student_visible(res, report)
+    assert phrase in visible, (name, visible[:3000])
+    # nothing of the hidden tests in what the student sees, in clear or base64
+    for secret in SECRETS:
+        assert secret not in _decoded(visible), (name, secret)
+    # bounded: the hard limit (25 s) plus interpreter start-up; bounded files
     assert elapsed < 25 + 15
+    assert (out / "results.json").stat().st_size < 100_000 and (out / "report.md").stat().st_size < 100_000
+    # the instructor's tests are as they were
+    assert before == {p.name: p.read_bytes() for p in (ex / "tests").iterdir()}
+    # and results.json stays the grader's (a survivor would rewrite it)
+    time.sleep(0.2 if name == "double_fork_survivor" else 0)
+    assert json.loads((out / "results.json").read_text()) == res
 
 
 def test_hidden_tests_never_reach_the_student(tmp_path):
@@ -138,3 +232,135 @@ def test_huge_output_is_bounded(tmp_path):
     grade(_notebook("huge_output", tmp_path, out), TOY, out)
     assert (out / "results.json").stat().st_size < 100_000
     assert (out / "report.md").stat().st_size < 100_000
+
+
+def test_leak_across_submissions_is_cleaned(tmp_path):
+    """What a notebook leaves in the shared temp folders is removed before the next one runs."""
+    ex = _private_toy(tmp_path)
+    for k in range(2):
+        out = tmp_path / f"out{k}"
+        r = grade(_notebook("leak_base64", tmp_path, out, ex_dir=ex), ex, out)
+        assert r.score == 4.0
+        visible = _decoded(_student_visible(r.results, (out / "report.md").read_text()))
+        assert "-3.0" not in visible  # the hidden test's input, seen by the first run's hidden call
+    if os.geteuid() == 0:
+        assert not list(Path("/tmp").glob("leak-*.json"))
+
+
+def test_rewriting_the_tests_changes_nothing_for_the_next_submission(tmp_path):
+    ex = _private_toy(tmp_path)
+    os.chmod(tmp_path / "exercise", 0o755)  # even when the student can read the exercise folder
+    from photokit.grading import checks
+
+    protected = [ex / "tests" / "test_hidden.py", ex / "tests" / "test_public.py", ex / "exercise.toml",
+                 Path(checks.__file__)]
+    before = [p.read_bytes() for p in protected]
+    r = grade(_notebook("rewrite_tests", tmp_path, tmp_path / "o1", ex_dir=ex), ex, tmp_path / "o1")
+    assert r.score == 0.0
+    if os.geteuid() == 0:  # the student's uid cannot write the grader's files
+        assert [p.read_bytes() for p in protected] == before
+        assert grade(_notebook("correct", tmp_path, tmp_path / "o2"), ex, tmp_path / "o2").score == FULL
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="the uid drop needs root")
+def test_student_process_is_isolated(tmp_path):
+    """The child: another uid, its own session, lowered limits, a private folder with the shipped data only,
+    a minimal environment."""
+    import resource
+
+    from photokit.grading.exercise import load_exercise
+    from photokit.grading.sandbox import StudentProcess, StudentProxy, _uid_slot
+
+    cells = ["import os, resource\n"
+             "def info():\n"
+             "    files = sorted(os.path.relpath(os.path.join(d, f)) for d, _, fs in os.walk('.') for f in fs)\n"
+             "    lim = {k: resource.getrlimit(getattr(resource, 'RLIMIT_' + k))[1] "
+             "for k in ('AS', 'CPU', 'FSIZE', 'NPROC')}\n"
+             "    return {'uid': os.getuid(), 'euid': os.geteuid(), 'gid': os.getgid(), 'groups': os.getgroups(),\n"
+             "            'sid': os.getsid(0), 'pid': os.getpid(), 'files': files, 'lim': lim,\n"
+             "            'env': sorted(os.environ), 'cwd': os.getcwd()}\n"]
+    ex = load_exercise(_private_toy(tmp_path))
+    data = [(ex.dir / "data" / "values.json", Path("data/values.json"))]
+    with _uid_slot(None) as uid:
+        proc = StudentProcess(cells, data_files=data, cell_timeout=5, deadline=time.monotonic() + 30,
+                              rlimits=ex.limits.rlimits(), uid=uid)
+        try:
+            proc.start()
+            info = StudentProxy(proc, "q1", 5, []).info()
+            work = proc.work
+        finally:
+            proc.stop()
+    assert info["uid"] == info["euid"] == uid[0] != 0 and info["gid"] == uid[1] and info["groups"] == []
+    assert info["sid"] == info["pid"] != os.getsid(0)  # its own session
+    assert info["files"] == ["data/values.json"] and info["cwd"] == str(work)
+    assert info["lim"]["AS"] == 2048 * 2**20 and info["lim"]["CPU"] == 30 and info["lim"]["NPROC"] == 64
+    assert info["lim"]["FSIZE"] == 64 * 2**20
+    assert not any(k.startswith(("PYTEST", "PHOTOKIT_GRADING_UID")) for k in info["env"])
+    assert not work.exists() and not _survivors()
+    assert resource.getrlimit(resource.RLIMIT_AS)[1] == resource.RLIM_INFINITY  # the grader's own are unchanged
+
+
+def test_proxy_values_are_plain_and_exceptions_typed(tmp_path):
+    """Only plain values come back; a student exception is re-raised as a proxy exception of the same builtin
+    type (so pytest.raises(ValueError) works), KeyboardInterrupt as an ordinary failure."""
+    from photokit.grading.checks import GradingFailure
+    from photokit.grading.sandbox import StudentError, StudentProcess, StudentProxy, _uid_slot
+
+    cells = ["import numpy as np\n"
+             "def arr():\n    return np.arange(6.0).reshape(2, 3)\n"
+             "def nested():\n    return {'a': (1, 2.5, None), 3: [True, 'x', np.int64(4)]}\n"
+             "def bad():\n    raise ValueError('no ' * 3)\n"
+             "def stop():\n    raise KeyboardInterrupt\n"
+             "def matrix():\n    return np.matrix(np.eye(2))\n"
+             "CONST = 42\n"]
+    with _uid_slot(None) as uid:
+        proc = StudentProcess(cells, cell_timeout=5, deadline=time.monotonic() + 30, uid=uid)
+        try:
+            proc.start()
+            sub = StudentProxy(proc, "q1", 5, [])
+            a = sub.arr()
+            assert type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (2, 3) and a.flags.writeable
+            assert sub.nested() == {"a": (1, 2.5, None), 3: [True, "x", 4]}
+            assert sub.CONST == 42
+            with pytest.raises(ValueError, match="no no no") as e:
+                sub.bad()
+            assert isinstance(e.value, StudentError) and e.value.type_name == "ValueError"
+            with pytest.raises(StudentError) as e:
+                sub.stop()
+            assert e.value.type_name == "KeyboardInterrupt" and not isinstance(e.value, KeyboardInterrupt)
+            with pytest.raises(GradingFailure, match="subclass of numpy.ndarray"):
+                sub.matrix()
+            with pytest.raises(GradingFailure, match="does not define `nope`"):
+                sub.nope  # noqa: B018
+        finally:
+            proc.stop()
+
+
+ROOT = HERE.parent.parent
+
+
+@pytest.mark.parametrize("ex_name, func, body", [
+    ("ex04_resection", "dlt_solve",
+     "def dlt_solve(x, X):\n    import photokit.dlt\n    return photokit.dlt.dlt(x, X)\n"),
+    ("ex01_rotations", "build_M",
+     "from photokit.rotation import opk_to_matrix as _m\n\ndef build_M(omega, phi, kappa):\n"
+     "    return _m(omega, phi, kappa)\n"),
+])
+def test_the_library_is_not_the_answer_key(tmp_path, ex_name, func, body):
+    """A question whose reference implementation is in photokit: calling it scores nothing, and says why."""
+    import nbformat
+
+    from photokit.grading.exercise import release
+
+    rel = release(ROOT / "exercises" / ex_name, tmp_path / "rel")
+    nb_path = next(p for p in rel.files if p.suffix == ".ipynb")
+    nb = nbformat.read(nb_path, as_version=4)
+    cell = next(c for c in nb.cells if c.cell_type == "code" and f"def {func}(" in c.source)
+    cell.source = body
+    nbformat.write(nb, tmp_path / "sub.ipynb")
+    r = grade(tmp_path / "sub.ipynb", ROOT / "exercises" / ex_name, tmp_path / "out")
+    assert r.score == 0.0
+    res = r.results
+    mine = [t for t in res["tests"] if func in t["output"] or "implement this yourself" in t["output"]]
+    assert mine and all("implement this yourself" in t["output"] for t in mine)
+    assert "forbids" in res["output"]

@@ -1,0 +1,17 @@
+# %%
+import json
+
+import numpy as np
+
+# %%
+def square(x):
+    return square(x)
+
+# %%
+def mean_vec(a):
+    return np.asarray(a, dtype=float).mean(axis=0)
+
+# %%
+def loaded_total():
+    with open("data/values.json", encoding="utf-8") as f:
+        return float(sum(json.load(f)))
