@@ -144,7 +144,7 @@ Distortion: model="forward" (x_obs = x + D(x)) or "correction" (x = x_obs - D(x_
 def _release(args) -> int:
     from .grading.exercise import release
 
-    print(release(args.exercise, args.out))
+    print(release(args.exercise, args.out, force=args.force))
     return 0
 
 
@@ -260,7 +260,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=lambda a: (print(_CONVENTIONS, end=""), 0)[1])
     r = sub.add_parser("release", help="build the student release of an exercise (leak-scanned)")
     r.add_argument("exercise", help="exercise folder (with exercise.toml)")
-    r.add_argument("--out", required=True, help="output folder (replaced)")
+    r.add_argument("--out", required=True, help="output folder: new, empty, or an earlier release of it")
+    r.add_argument("--force", action="store_true", help="write into a non-empty folder that is not an earlier "
+                                                          "release (files of the same names are overwritten, "
+                                                          "nothing is deleted)")
     r.set_defaults(func=_release)
     g = sub.add_parser("grade", help="grade a notebook (or every notebook in a folder): results.json, report.md")
     g.add_argument("submission", help="a submitted .ipynb, or a folder of them (writes grades.csv)")

@@ -53,6 +53,22 @@ def test_release_solution_and_stub(ex_dir, tmp_path):
     assert any(t["visibility"] == "hidden" for t in res["tests"])
     assert "did not run cleanly" not in res["output"], res["output"]
 
+    # the points in the released headings are the graded totals
+    import re
+
+    import nbformat
+
+    per_q: dict = {}
+    for t in res["tests"]:
+        per_q[t["tags"][0]] = per_q.get(t["tags"][0], 0.0) + t["max_score"]
+    nb = nbformat.read(rel.out / ex.notebook_name, as_version=4)
+    heads = {}
+    for c in nb.cells:
+        m = re.match(r"^#+\s*(q\d+)\b.*\((\d+(?:\.\d+)?) points?\)\s*$", c.source.splitlines()[0] if c.source else "")
+        if c.cell_type == "markdown" and m:
+            heads[m.group(1)] = float(m.group(2))
+    assert heads == per_q, (heads, per_q)
+
     stub = grade(rel.out / ex.notebook_name, ex, tmp_path / "graded_stub")
     assert stub.score == 0.0
     for t in stub.results["tests"]:

@@ -29,11 +29,12 @@ def check(question=None, **kw):
     return _check(question, **kw)
 
 
-def release(path, out):
-    """Build the student release of the exercise folder ``path`` into ``out`` (leak-scanned)."""
+def release(path, out, *, force: bool = False):
+    """Build the student release of the exercise folder ``path`` into ``out`` (leak-scanned; never deletes
+    what it did not write: see :func:`photokit.grading.exercise.release`)."""
     from .exercise import release as _release
 
-    return _release(path, out)
+    return _release(path, out, force=force)
 
 
 def grade(submission, exercise, out, **kw):

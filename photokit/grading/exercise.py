@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import fnmatch
+import os
 import re
 import shutil
 import sys
@@ -371,33 +372,133 @@ def leak_scan(ex: Exercise, files, secrets: str) -> list[str]:
     return leaks
 
 
-def release(path, out) -> ReleaseResult:
+#: written into every release folder: the files that release wrote (and may replace next time)
+RELEASE_MARKER = ".photokit-release.json"
+
+
+def _previous_release(out: Path) -> list[str] | None:
+    """The files an earlier release wrote into ``out`` (from its marker), or None if it has no valid marker."""
+    import json
+
+    try:
+        meta = json.loads((out / RELEASE_MARKER).read_text(encoding="utf-8"))
+        files = meta["files"]
+        if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+            return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return files
+
+
+def release(path, out, *, force: bool = False) -> ReleaseResult:
     """Build the student release of an exercise into ``out`` and leak-scan it.
 
-    Writes ``out/<notebook>``, ``out/tests/test_public.py`` and the allow-listed files; raises
-    :class:`LeakError` (and removes the output) if anything instructor-only would be released.
+    Writes ``out/<notebook>``, ``out/tests/test_public.py``, the allow-listed files and a marker file
+    (:data:`RELEASE_MARKER`) listing them.  It never deletes what it did not write: a non-empty ``out``
+    is refused unless it holds the marker of an earlier release (whose files, and only those, are
+    replaced) or ``force`` is given (files of the same names are overwritten, nothing else is touched).
+    The release is built and leak-scanned in a temporary folder first, so a :class:`LeakError` leaves
+    ``out`` as it was.
     """
+    import json
+    import tempfile
+
     import nbformat
 
     ex = load_exercise(path)
     out = Path(out).resolve()
     if out == ex.dir or out in ex.dir.parents:
         raise ExerciseError(f"--out {out} would overwrite the exercise source folder; choose another folder")
+    if out.exists() and not out.is_dir():
+        raise ExerciseError(f"--out {out} is a file, not a folder")
+    previous = None
+    if out.is_dir() and any(out.iterdir()):
+        previous = _previous_release(out)
+        if previous is None and not force:
+            raise ExerciseError(f"--out {out} is not empty and holds no earlier release ({RELEASE_MARKER}); "
+                                "release into a new or empty folder, or pass --force to write into it anyway "
+                                "(nothing already there is deleted)")
     nb, secrets = student_notebook(ex)
-    if out.exists():
-        shutil.rmtree(out)
-    (out / "tests").mkdir(parents=True)
-    written = [out / ex.notebook_name]
-    nbformat.write(nb, written[0])
-    shutil.copy2(ex.public_tests, out / "tests" / "test_public.py")
-    written.append(out / "tests" / "test_public.py")
-    for p in _shipped_files(ex):
-        dest = out / p.relative_to(ex.dir)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(p, dest)
-        written.append(dest)
-    leaks = leak_scan(ex, written, secrets)
-    if leaks:
-        shutil.rmtree(out)
-        raise LeakError("the release was not written, it would leak:\n  " + "\n  ".join(leaks))
-    return ReleaseResult(out=out, files=tuple(written))
+    _points_in_headings(nb, ex)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".photokit-release-", dir=out.parent))
+    try:
+        (stage / "tests").mkdir()
+        written = [stage / ex.notebook_name]
+        nbformat.write(nb, written[0])
+        shutil.copy2(ex.public_tests, stage / "tests" / "test_public.py")
+        written.append(stage / "tests" / "test_public.py")
+        for p in _shipped_files(ex):
+            dest = stage / p.relative_to(ex.dir)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(p, dest)
+            written.append(dest)
+        leaks = leak_scan(ex, written, secrets)
+        if leaks:
+            raise LeakError("the release was not written, it would leak:\n  " + "\n  ".join(leaks))
+        rels = [f.relative_to(stage).as_posix() for f in written]
+        out.mkdir(parents=True, exist_ok=True)
+        for rel in previous or ():
+            old = (out / rel).resolve()
+            if old.is_file() and out in old.parents and rel not in rels:
+                old.unlink()  # a file the earlier release wrote and this one does not
+        for rel in rels:
+            dest = out / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / rel, dest)
+        (out / RELEASE_MARKER).write_text(json.dumps({"exercise": ex.id, "files": rels}, indent=1) + "\n",
+                                          encoding="utf-8")
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return ReleaseResult(out=out, files=tuple(out / r for r in rels))
+
+
+def question_points(ex: Exercise) -> dict:
+    """question -> total points of its tests (public and hidden, read from the test files) and manual points."""
+    import ast
+
+    pts: dict = {}
+    for path in (ex.public_tests, ex.hidden_tests):
+        if not path.is_file():
+            continue
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if not (isinstance(node, ast.FunctionDef) and node.name.startswith("test")):
+                continue
+            q, p, n = "other", 1.0, 1
+            for dec in node.decorator_list:
+                if not (isinstance(dec, ast.Call) and isinstance(dec.func, ast.Attribute) and dec.args):
+                    continue
+                try:
+                    val = ast.literal_eval(dec.args[0]) if dec.func.attr != "parametrize" else None
+                except ValueError:
+                    continue
+                if dec.func.attr == "question":
+                    q = str(val)
+                elif dec.func.attr == "points":
+                    p = float(val)
+                elif dec.func.attr == "parametrize" and len(dec.args) > 1:
+                    with contextlib.suppress(ValueError, TypeError):
+                        n *= len(ast.literal_eval(dec.args[1]))
+            pts[q] = pts.get(q, 0.0) + p * n
+    for q, p in ex.manual.items():
+        pts[q] = pts.get(q, 0.0) + p
+    return pts
+
+
+_HEADING = re.compile(r"^(#{1,6}\s*(q\d+)\b[^\n]*?)(\s*\((?:\d+(?:\.\d+)?)\s*points?\))?\s*$", re.M)
+
+
+def _points_in_headings(nb, ex: Exercise) -> None:
+    """Write each question's graded total into its notebook heading: ``## q1 — Title (3 points)``."""
+    pts = question_points(ex)
+
+    def fix(m):
+        q = m.group(2)
+        if q not in pts:
+            return m.group(0)
+        n = pts[q]
+        return f"{m.group(1)} ({n:g} point{'' if n == 1 else 's'})"
+
+    for c in nb.cells:
+        if c.cell_type == "markdown":
+            c.source = _HEADING.sub(fix, c.source)

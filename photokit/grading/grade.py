@@ -363,6 +363,15 @@ def _grade_in_child(ex, cells, cases, tests, deadline, python, user, notes, inst
                 data.append((p, p.relative_to(ex.dir)))
     status = "graded"
     with _uid_slot(user) as uid:
+        from .sandbox import _others_can
+
+        if uid is None:
+            instructor.append("the student's process runs as the grader's own user (the grader is not root): it "
+                              "can read and write whatever this user can; grade untrusted work as root or in a "
+                              "container")
+        elif ex.hidden_tests.is_file() and _others_can(ex.hidden_tests):
+            instructor.append(f"warning: {ex.hidden_tests} is readable by the student's uid; make the exercise "
+                              "folder private (chmod -R go-rwx) -- run_autograder does this on Gradescope")
         proc = StudentProcess(cells, data_files=data, forbidden={q: list(v) for q, v in ex.forbidden.items()},
                               cell_timeout=ex.limits.cell, deadline=deadline, rlimits=ex.limits.rlimits(),
                               python=python, uid=uid)

@@ -364,3 +364,22 @@ def test_the_library_is_not_the_answer_key(tmp_path, ex_name, func, body):
     mine = [t for t in res["tests"] if func in t["output"] or "implement this yourself" in t["output"]]
     assert mine and all("implement this yourself" in t["output"] for t in mine)
     assert "forbids" in res["output"]
+
+
+def test_survivors_are_killed_without_a_uid_drop(tmp_path):
+    """Not root (or user=False): the session is killed, and every process carrying the grading's environment
+    token -- a double-forked, setsid grandchild included."""
+    ex = _private_toy(tmp_path)
+    out = tmp_path / "out"
+    r = grade(_notebook("double_fork_survivor", tmp_path, out, ex_dir=ex), ex, out, user=False)
+    assert r.score == FULL and not _survivors()
+    time.sleep(0.2)
+    assert json.loads((out / "results.json").read_text())["score"] == FULL
+    assert "runs as the grader's own user" in (out / "instructor.log").read_text()
+
+
+def test_readable_hidden_tests_are_reported_to_the_instructor(tmp_path):
+    out = tmp_path / "out"
+    grade(_notebook("correct", tmp_path, out), TOY, out)  # TOY sits in the (world-readable) repository
+    if os.geteuid() == 0 and "/root" not in str(TOY):
+        assert "readable by the student's uid" in (out / "instructor.log").read_text()

@@ -214,3 +214,58 @@ def test_cli_release_grade_package(tmp_path):
     assert main(["package", str(TOY), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "toy_autograder.zip").exists()
     assert main(["release", str(tmp_path / "nope"), "--out", str(tmp_path / "x")]) == 1
+
+
+def test_release_never_deletes_what_it_did_not_write(tmp_path):
+    from photokit.cli import main
+    from photokit.grading.exercise import RELEASE_MARKER
+
+    # a user's folder (think `--out .`): refused, untouched
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "thesis.tex").write_text("years of work")
+    with pytest.raises(ExerciseError, match="not empty and holds no earlier release"):
+        release(TOY, home)
+    assert sorted(p.name for p in home.iterdir()) == ["thesis.tex"]
+    assert main(["release", str(TOY), "--out", str(home)]) == 1
+    assert sorted(p.name for p in home.iterdir()) == ["thesis.tex"]
+    # --force writes the release next to the user's files and deletes nothing
+    assert main(["release", str(TOY), "--out", str(home), "--force"]) == 0
+    assert (home / "thesis.tex").read_text() == "years of work" and (home / "toy.ipynb").is_file()
+    # an earlier release is replaced: its own files only; what the student added stays
+    rel = tmp_path / "rel"
+    release(TOY, rel)
+    (rel / "my_notes.md").write_text("mine")
+    (rel / "toy.ipynb").write_text("edited")
+    marker = json.loads((rel / RELEASE_MARKER).read_text())
+    marker["files"].append("data/old_file.csv")  # a file the earlier release wrote, this one does not
+    (rel / RELEASE_MARKER).write_text(json.dumps(marker))
+    (rel / "data" / "old_file.csv").write_text("1,2")
+    release(TOY, rel)
+    assert (rel / "my_notes.md").read_text() == "mine"
+    assert (rel / "toy.ipynb").read_text() != "edited" and not (rel / "data" / "old_file.csv").exists()
+    # a marker listing paths outside the folder deletes nothing outside it
+    (tmp_path / "outside.txt").write_text("keep")
+    marker = json.loads((rel / RELEASE_MARKER).read_text())
+    marker["files"].append("../outside.txt")
+    (rel / RELEASE_MARKER).write_text(json.dumps(marker))
+    release(TOY, rel)
+    assert (tmp_path / "outside.txt").read_text() == "keep"
+    # the exercise's own folder, and a file as --out
+    with pytest.raises(ExerciseError, match="overwrite the exercise source"):
+        release(TOY, TOY)
+    with pytest.raises(ExerciseError, match="is a file"):
+        release(TOY, home / "thesis.tex")
+
+
+def test_release_writes_the_graded_points_into_the_headings(tmp_path):
+    r = release(TOY, tmp_path / "rel")
+    nb = nbformat.read(r.out / "toy.ipynb", as_version=4)
+    heads = [c.source.splitlines()[0] for c in nb.cells if c.cell_type == "markdown" and c.source.startswith("## q")]
+    assert heads == ["## q1: squares (5 points)", "## q2: mean of a set of vectors (one per row) (3 points)",
+                     "## q3: the sum of the numbers in `data/values.json` (1 point)"]
+    graded = grade(_solution_notebook(TOY, tmp_path), TOY, tmp_path / "g").results
+    per_q = {}
+    for t in graded["tests"]:
+        per_q[t["tags"][0]] = per_q.get(t["tags"][0], 0) + t["max_score"]
+    assert per_q == {"q1": 5, "q2": 3, "q3": 1}
