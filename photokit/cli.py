@@ -169,7 +169,7 @@ def _grade(args) -> int:
 def _package(args) -> int:
     from .grading.package import package
 
-    print(f"autograder written to {package(args.exercise, args.out)}")
+    print(f"autograder written to {package(args.exercise, args.out, wheel=args.wheel)}")
     return 0
 
 
@@ -295,6 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     k = sub.add_parser("package", help="build a Gradescope autograder zip")
     k.add_argument("exercise", help="exercise folder")
     k.add_argument("--out", required=True, help="zip file (or folder to put <id>_autograder.zip in)")
+    k.add_argument("--wheel", help="a photokit wheel to ship (default: built from this source tree)")
     k.set_defaults(func=_package)
     return parser
 

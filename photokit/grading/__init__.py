@@ -51,11 +51,11 @@ def grade_folder(folder, exercise, out, **kw):
     return _gf(folder, exercise, out, **kw)
 
 
-def package(exercise, out):
-    """Write a Gradescope autograder zip for an exercise."""
+def package(exercise, out, *, wheel=None):
+    """Write a Gradescope autograder zip for an exercise (with a photokit wheel; see :mod:`.package`)."""
     from .package import package as _package
 
-    return _package(exercise, out)
+    return _package(exercise, out, wheel=wheel)
 
 
 def load_exercise(path):

@@ -109,7 +109,8 @@ def load_exercise(path) -> Exercise:
         if not isinstance(meta.get(key), str) or not meta[key]:
             raise ExerciseError(f"{meta_path}: '{key}' (a non-empty string) is required")
     source = d / meta.get("source", f"{meta['id']}.py")
-    if not source.is_file():
+    if not source.is_file() and not (d / ".photokit-graded-only").is_file():
+        # (the Gradescope package carries no solutions: its exercise folder has this marker instead)
         raise ExerciseError(f"{meta_path}: the instructor source {source.name} does not exist")
     lim = meta.get("limits", {})
     try:
@@ -284,6 +285,8 @@ def student_notebook(ex: Exercise):
     import jupytext
     import nbformat
 
+    if not ex.source.is_file():
+        raise ExerciseError(f"{ex.dir}: the instructor source {ex.source.name} is not here (a grading-only copy?)")
     nb = jupytext.read(ex.source)
     cells, secrets = [], []
     for i, cell in enumerate(nb.cells, start=1):

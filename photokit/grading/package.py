@@ -1,79 +1,167 @@
-"""A Gradescope autograder zip for an exercise: ``setup.sh`` with pinned installs, ``run_autograder``,
-the exercise's tests and data, and photokit's own source."""
+"""A Gradescope autograder zip for an exercise that works as shipped.
+
+The zip holds::
+
+    setup.sh                      checks python3 >= 3.10, installs requirements.txt, then the photokit wheel
+    run_autograder                makes the source private, grades the submission (photokit.grading.gradescope)
+    requirements.txt              the dependencies, pinned at the versions of the machine that built the zip
+    photokit-<version>-py3-none-any.whl   photokit itself, built from the source tree (datasets included)
+    exercise/                     exercise.toml, tests/ and the shipped data only -- no instructor source, no solutions
+
+Base image: Gradescope's Ubuntu 22.04 image (its ``python3`` is 3.10) or any newer one; ``setup.sh``
+stops with a clear message on a Python older than 3.10 (photokit's ``requires-python``).  A pinned
+version that needs a newer Python than the image has (numpy 2.3 needs 3.11, for instance) is
+pinned only for those Pythons, with photokit's own range as the fallback.
+"""
 
 from __future__ import annotations
 
 import importlib.metadata as md
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
 import zipfile
 from pathlib import Path
 
-from .exercise import load_exercise
+from .exercise import ExerciseError, load_exercise
 
-__all__ = ["package", "PINNED"]
+__all__ = ["package", "build_wheel", "requirements", "PINNED", "BASE_IMAGE", "MIN_PYTHON"]
 
-#: Distributions pinned in ``setup.sh`` (at the versions installed where the zip is built).
-PINNED = ("numpy", "scipy", "sympy", "matplotlib", "pytest", "pytest-timeout", "nbformat")
+#: distributions the grader needs on Gradescope, with photokit's own ranges (the fallback for older Pythons)
+PINNED = {"numpy": ">=1.24", "scipy": ">=1.10", "sympy": ">=1.12", "matplotlib": ">=3.7", "pytest": ">=8"}
+BASE_IMAGE = "Gradescope Ubuntu 22.04 (python3 3.10) or newer"
+MIN_PYTHON = (3, 10)
+
+_SETUP = """#!/usr/bin/env bash
+# Gradescope setup for {exercise}.  Base image: {base_image}.
+# Needs python3 >= {minpy} with pip; installs the pinned dependencies, then photokit from the bundled wheel.
+set -euo pipefail
+cd "$(dirname "$0")"
+PY="${{PHOTOKIT_PYTHON:-python3}}"
+"$PY" - <<'CHECK'
+import sys
+if not sys.version_info >= {minpy_tuple}:
+    sys.exit("photokit needs Python >= {minpy}; this image has " + sys.version.split()[0])
+CHECK
+if ! "$PY" -m pip --version >/dev/null 2>&1; then
+  apt-get update -q && apt-get install -y -q python3-pip
+fi
+export PIP_BREAK_SYSTEM_PACKAGES=1 PIP_DISABLE_PIP_VERSION_CHECK=1
+"$PY" -m pip install --quiet ${{PHOTOKIT_PIP_OPTIONS:-}} -r requirements.txt
+"$PY" -m pip install --quiet --no-index --no-deps --force-reinstall ./{wheel}
+"$PY" -c 'import photokit.grading, photokit.datasets; print("photokit", photokit.__version__, "installed")'
+"""
 
 _RUN = """#!/usr/bin/env bash
-# Gradescope entry point: grade the submitted notebook into /autograder/results/results.json.
+# Gradescope entry point for {exercise}: grade the submitted notebook ({notebook}) into results/results.json.
 set -u
 ROOT="${{AUTOGRADER_ROOT:-/autograder}}"
 PY="${{PHOTOKIT_PYTHON:-python3}}"
-sub=$(find "$ROOT/submission" -maxdepth 2 -name '*.ipynb' ! -path '*/.ipynb_checkpoints/*' | sort | head -n 1)
+# the student's process runs as another uid: it must not read the tests
+chmod -R go-rwx "$ROOT/source" 2>/dev/null || true
 mkdir -p "$ROOT/results"
-if [ -z "$sub" ]; then
-  printf '%s\\n' '{{"score": 0, "output": "No .ipynb file was submitted. Upload {notebook}.", "tests": []}}' \\
-    > "$ROOT/results/results.json"
-  exit 0
-fi
-"$PY" -m photokit grade "$sub" --exercise "$ROOT/source/exercise" --out "$ROOT/results"
-"""
-
-_SETUP = """#!/usr/bin/env bash
-# Gradescope setup: pinned dependencies, then photokit from the bundled source.
-set -euo pipefail
-cd "$(dirname "$0")"
-PIP="${{PHOTOKIT_PIP:-python3 -m pip}}"
-$PIP install --quiet {pins}
-$PIP install --quiet --no-deps ./photokit_src
+cd "$ROOT"
+exec "$PY" -m photokit.grading.gradescope "$ROOT"
 """
 
 
-def _pins() -> list[str]:
-    pins = []
-    for name in PINNED:
+def _requires_python(name: str) -> tuple[int, int] | None:
+    """The lowest Python (major, minor) a distribution's installed version needs, from its ``>=`` clause."""
+    try:
+        spec = md.metadata(name).get("Requires-Python") or ""
+    except md.PackageNotFoundError:
+        return None
+    m = re.search(r">=\s*(\d+)\.(\d+)", spec)
+    return (int(m.group(1)), int(m.group(2))) if m else None
+
+
+def requirements() -> list[str]:
+    """requirements.txt lines: each dependency pinned at the installed version, for the Pythons it supports."""
+    lines = []
+    for name, fallback in PINNED.items():
         try:
-            pins.append(f"{name}=={md.version(name)}")
+            version = md.version(name)
         except md.PackageNotFoundError:
-            pins.append(name)
-    return pins
+            lines.append(f"{name}{fallback}")
+            continue
+        need = _requires_python(name)
+        if need is None or need <= MIN_PYTHON:
+            lines.append(f"{name}=={version}")
+        else:
+            ver = f"{need[0]}.{need[1]}"
+            lines.append(f"{name}=={version}; python_version >= '{ver}'")
+            lines.append(f"{name}{fallback}; python_version < '{ver}'")
+    lines.append("tomli>=2; python_version < '3.11'")
+    return lines
 
 
-def package(exercise, out) -> Path:
-    """Write the autograder zip for ``exercise`` to ``out`` (a ``.zip`` path); return its path."""
+def build_wheel(dest: Path) -> Path:
+    """Build photokit's wheel from the source tree this module belongs to (``pip wheel``, in a scratch copy so
+    the tree gets no ``build/`` folder); return its path."""
+    pkg_root = Path(__file__).resolve().parent.parent
+    project = pkg_root.parent
+    if not (project / "pyproject.toml").is_file():
+        raise ExerciseError(f"photokit's source tree (pyproject.toml next to {pkg_root}) is needed to build the "
+                            "wheel; run `photokit package` from a source checkout, or pass wheel=...")
+    with tempfile.TemporaryDirectory(prefix="photokit-wheel-") as tmp:
+        src = Path(tmp) / "src"
+        src.mkdir()
+        for name in ("pyproject.toml", "README.md"):
+            if (project / name).is_file():
+                shutil.copy2(project / name, src / name)
+        shutil.copytree(pkg_root, src / "photokit", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(dest), str(src)],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise ExerciseError("building the photokit wheel failed:\n" + (r.stderr or r.stdout)[-3000:])
+    wheels = sorted(Path(dest).glob("photokit-*.whl"))
+    if not wheels:
+        raise ExerciseError("pip wheel produced no photokit wheel")
+    with zipfile.ZipFile(wheels[-1]) as z:
+        if not any(n.startswith("photokit/datasets/") and n.endswith(".json") for n in z.namelist()):
+            raise ExerciseError("the built wheel has no photokit/datasets data files (check "
+                                "[tool.setuptools.package-data] in pyproject.toml)")
+    return wheels[-1]
+
+
+def _exercise_files(ex) -> list[Path]:
+    """What grading needs of the exercise: exercise.toml, the tests, the shipped data.  Not the source."""
+    files = [ex.dir / "exercise.toml"]
+    files += sorted(p for p in ex.tests_dir.iterdir() if p.is_file() and p.suffix == ".py")
+    for pattern in ex.ship:
+        files += sorted(p for p in ex.dir.glob(pattern) if p.is_file())
+    return files
+
+
+def package(exercise, out, *, wheel=None) -> Path:
+    """Write the autograder zip for ``exercise`` to ``out`` (a ``.zip`` path, or a folder); return its path."""
     ex = load_exercise(exercise)
     out = Path(out)
     if out.suffix != ".zip":
         out = out / f"{ex.id}_autograder.zip"
     out.parent.mkdir(parents=True, exist_ok=True)
-    pkg_root = Path(__file__).resolve().parent.parent  # .../photokit
-    project = pkg_root.parent
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-        def add_text(name, text, mode=0o755):
-            info = zipfile.ZipInfo(name)
-            info.external_attr = (0o100000 | mode) << 16
-            z.writestr(info, text)
+    with tempfile.TemporaryDirectory(prefix="photokit-package-") as tmp:
+        whl = Path(wheel) if wheel is not None else build_wheel(Path(tmp))
+        if not whl.is_file() or not whl.name.startswith("photokit-") or whl.suffix != ".whl":
+            raise ExerciseError(f"{whl} is not a photokit wheel")
+        part = out.with_name(out.name + ".part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            def add_text(name, text, mode=0o644):
+                info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+                info.external_attr = (0o100000 | mode) << 16
+                info.compress_type = zipfile.ZIP_DEFLATED
+                z.writestr(info, text)
 
-        add_text("setup.sh", _SETUP.format(pins=" ".join(_pins())))
-        add_text("run_autograder", _RUN.format(notebook=ex.notebook_name))
-        for p in sorted(ex.dir.rglob("*")):
-            rel = p.relative_to(ex.dir)
-            if p.is_file() and "__pycache__" not in rel.parts and not rel.parts[0].startswith(("release", ".")):
-                z.write(p, f"exercise/{rel.as_posix()}")
-        for p in sorted(pkg_root.rglob("*.py")):
-            if "__pycache__" not in p.parts:
-                z.write(p, f"photokit_src/photokit/{p.relative_to(pkg_root).as_posix()}")
-        for name in ("pyproject.toml", "README.md"):
-            if (project / name).is_file():
-                z.write(project / name, f"photokit_src/{name}")
+            minpy = ".".join(map(str, MIN_PYTHON))
+            add_text("setup.sh", _SETUP.format(exercise=ex.id, base_image=BASE_IMAGE, minpy=minpy,
+                                               minpy_tuple=repr(MIN_PYTHON), wheel=whl.name), 0o755)
+            add_text("run_autograder", _RUN.format(exercise=ex.id, notebook=ex.notebook_name), 0o755)
+            add_text("requirements.txt", "\n".join(requirements()) + "\n")
+            add_text("exercise/.photokit-graded-only", "This copy of the exercise holds no instructor source.\n")
+            z.write(whl, whl.name)
+            for p in _exercise_files(ex):
+                z.write(p, f"exercise/{p.relative_to(ex.dir).as_posix()}")
+        part.replace(out)
     return out

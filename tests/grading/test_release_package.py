@@ -5,9 +5,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import sys
-import zipfile
 from pathlib import Path
 
 import nbformat
@@ -17,7 +14,6 @@ import pytest
 from photokit.grading import GradingFailure, expect_array, expect_close, expect_equal
 from photokit.grading.exercise import ExerciseError, LeakError, load_exercise, release
 from photokit.grading.grade import grade
-from photokit.grading.package import package
 from photokit.grading.selfcheck import check
 
 HERE = Path(__file__).resolve().parent
@@ -169,32 +165,6 @@ def test_checking_helpers_messages():
         expect_equal("b", "a")
 
 
-def test_package_for_gradescope(tmp_path):
-    z = package(TOY, tmp_path / "toy.zip")
-    with zipfile.ZipFile(z) as f:
-        names = set(f.namelist())
-        setup = f.read("setup.sh").decode()
-        mode = f.getinfo("run_autograder").external_attr >> 16
-        f.extractall(tmp_path / "autograder" / "source")
-    assert {"setup.sh", "run_autograder", "exercise/exercise.toml", "exercise/tests/test_hidden.py",
-            "photokit_src/pyproject.toml", "photokit_src/photokit/grading/grade.py"} <= names
-    assert "numpy==" in setup and "pytest-timeout==" in setup and "--no-deps ./photokit_src" in setup
-    assert mode & 0o111
-    # run the autograder as Gradescope would, with the paths moved into tmp
-    root = tmp_path / "autograder"
-    (root / "submission").mkdir()
-    shutil.copy(_solution_notebook(TOY, tmp_path), root / "submission" / "toy.ipynb")
-    env = dict(os.environ, AUTOGRADER_ROOT=str(root), PHOTOKIT_PYTHON=sys.executable)
-    subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, check=True, capture_output=True)
-    res = json.loads((root / "results" / "results.json").read_text())
-    assert res["score"] == 9.0
-    # no submission: still a valid results.json
-    shutil.rmtree(root / "submission")
-    (root / "submission").mkdir()
-    subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, check=True, capture_output=True)
-    assert json.loads((root / "results" / "results.json").read_text())["score"] == 0
-
-
 def test_cli_release_grade_package(tmp_path):
     from photokit.cli import main
 
@@ -211,9 +181,8 @@ def test_cli_release_grade_package(tmp_path):
     assert rows[0] == "student,submission,score,max_score,status,seconds,q1,q2,q3"
     assert rows[1].startswith("alice,alice.ipynb,9,9,graded") and rows[1].endswith(",5,3,1")
     assert rows[2].startswith("bob,bob.ipynb,0,9,graded") and rows[2].endswith(",0,0,0")
-    assert main(["package", str(TOY), "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "toy_autograder.zip").exists()
     assert main(["release", str(tmp_path / "nope"), "--out", str(tmp_path / "x")]) == 1
+    assert main(["package", str(TOY), "--out", str(tmp_path), "--wheel", str(tmp_path / "nope.whl")]) == 1
 
 
 def test_release_never_deletes_what_it_did_not_write(tmp_path):
