@@ -30,6 +30,18 @@ def test_metadata_and_questions(ex_dir):
             if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "question":
                 marked.add(ast.literal_eval(node.args[0]))
     assert marked == set(ex.questions), "every question has tests and every test a question"
+    # every function a hidden test calls has a public test the student can run with check()
+    from photokit.grading.exercise import student_names
+
+    def used(path):
+        names = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "sub":
+                names.add(node.attr)
+        return names
+
+    assert used(ex.hidden_tests) <= used(ex.public_tests), used(ex.hidden_tests) - used(ex.public_tests)
+    assert set(student_names(ex)) == set(ex.questions)
     source = ex.source.read_text()
     for q in ex.questions:
         assert f'check("{q}")' in source, f"{q} has no self-check cell"

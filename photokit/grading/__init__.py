@@ -8,15 +8,17 @@ Knows nothing about photogrammetry.  The instructor workflow::
 
 and, inside the student's notebook, ``from photokit.grading import check; check("q1")``.
 
-Tests use the markers ``@pytest.mark.question("q1")``, ``@pytest.mark.points(2)``,
+A test may give part of its points with ``raise PartialCredit(0.5, "why")``, and ``expect_close(...,
+hints=[(what_the_mistake_gives, "hint"), ...])`` shows an instructor-written hint when the answer
+matches a classic mistake.  Tests use the markers ``@pytest.mark.question("q1")``, ``@pytest.mark.points(2)``,
 ``@pytest.mark.visibility("after_due_date")`` and ``@pytest.mark.timeout(5)`` and take the
 student's names through the ``sub`` fixture, with the helpers below for messages that help.
 """
 
-from .checks import GradingFailure, expect_array, expect_close, expect_equal, format_failure
+from .checks import GradingFailure, PartialCredit, expect_array, expect_close, expect_equal, format_failure
 
-__all__ = ["GradingFailure", "expect_array", "expect_close", "expect_equal", "format_failure", "check", "release",
-           "grade", "grade_folder", "package", "load_exercise"]
+__all__ = ["GradingFailure", "PartialCredit", "expect_array", "expect_close", "expect_equal", "format_failure",
+           "check", "release", "grade", "grade_folder", "package", "load_exercise"]
 
 
 def check(question=None, **kw):

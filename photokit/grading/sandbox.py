@@ -62,6 +62,16 @@ _BASES = {n: c for n, c in vars(builtins).items() if isinstance(c, type) and iss
 _BASES["LinAlgError"] = np.linalg.LinAlgError
 
 
+def _photokit_errors():
+    from .. import errors
+
+    return {n: c for n, c in vars(errors).items() if isinstance(c, type) and issubclass(c, Exception)
+            and c.__module__ == errors.__name__}
+
+
+_BASES.update(_photokit_errors())  # so that a test can catch photokit's BehindCameraError from a student's call
+
+
 def student_error(type_name: str, message: str, tb: str = "", forbidden=()) -> StudentError:
     """A :class:`StudentError` that also is the builtin exception of that name (so ``pytest.raises(ValueError)``
     in a test works); KeyboardInterrupt, SystemExit and unknown names give a plain :class:`StudentError`."""

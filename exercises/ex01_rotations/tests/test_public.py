@@ -20,7 +20,14 @@ def test_build_M_identity(sub):
 def test_build_M_table(sub):
     """agrees with the m11..m33 table of the slides"""
     M = expect_array(sub.build_M(0.1, 0.2, 0.3), shape=(3, 3), finite=True, name="build_M(0.1, 0.2, 0.3)")
-    expect_close(M, rot.opk_to_matrix(0.1, 0.2, 0.3), name="build_M(0.1, 0.2, 0.3)")
+    want = rot.opk_to_matrix(0.1, 0.2, 0.3)
+    expect_close(M, want, name="build_M(0.1, 0.2, 0.3)", hints=[
+        (want.T, "your matrix is the transpose of M: check the order M = M_kappa M_phi M_omega and the signs of "
+                 "the sines (M rotates object axes into image axes)"),
+        (rot.opk_to_matrix(*np.deg2rad([0.1, 0.2, 0.3])), "the angles arrive in radians: do not convert them "
+                                                            "with np.deg2rad or np.radians"),
+        (rot.opk_to_matrix(0.3, 0.2, 0.1), "omega and kappa are swapped: the arguments are (omega, phi, kappa)"),
+    ])
 
 
 @pytest.mark.question("q2")

@@ -37,7 +37,11 @@ def test_radius_step_from_4(sub):
     areas = np.array([78.54, 78.50, 78.58])
     R1 = sub.radius_step(areas, 4.0)
     y = areas - np.pi * 16.0
-    expect_close(R1, 4.0 + y.mean() / (8 * np.pi), name="radius_step(areas, 4.0)")
+    dR = y.mean() / (8 * np.pi)
+    expect_close(R1, 4.0 + dR, name="radius_step(areas, 4.0)",
+                 hints=[(4.0 - dR, "the correction has the wrong sign: the misclosure is observed minus computed, "
+                                   "y = A_obs - pi R0^2"),
+                        (dR, "return the improved radius R0 + dR, not the correction dR")])
 
 
 @pytest.mark.question("q4")

@@ -6,7 +6,8 @@ import pytest
 from photokit import collinearity as col
 from photokit import resection as rs
 from photokit.datasets import resection_sample
-from photokit.grading import expect_close
+from photokit.errors import BehindCameraError
+from photokit.grading import GradingFailure, expect_close
 from photokit.rotation import opk_to_matrix
 
 
@@ -54,8 +55,12 @@ def test_gauss_newton_dewitt_hidden(sub):
     s = resection_sample("mikhail_resection_jeffwalton")
     ini = s["raw"]["input"]["initial_eo"]
     q = np.array([ini[k] for k in ("omega", "phi", "kappa", "XL", "YL", "ZL")], float)
-    for _ in range(10):
-        q = np.asarray(sub.gauss_newton_step(s["x"], s["X"], s["c"], q), float)
+    try:
+        for _ in range(10):
+            q = np.asarray(sub.gauss_newton_step(s["x"], s["X"], s["c"], q), float)
+    except BehindCameraError:
+        raise GradingFailure("the iteration diverged until the camera was behind the points: check the sign of the "
+                             "misclosure l = x_obs - x(q) and that the step is added", kind="value") from None
     r = rs.resect(s["x"], s["X"], s["c"])
     expect_close(q[3:], r.X0, atol=1e-4, name="(X0, Y0, Z0) after 10 steps")
 

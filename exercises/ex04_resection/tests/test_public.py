@@ -6,7 +6,8 @@ import pytest
 from photokit import camera as cam
 from photokit import collinearity as col
 from photokit import resection as rs
-from photokit.grading import expect_array, expect_close
+from photokit.errors import BehindCameraError
+from photokit.grading import GradingFailure, expect_array, expect_close
 from photokit.rotation import euler_to_matrix, opk_to_matrix
 
 K = cam.calibration_matrix(2.0, 0.1, -0.1)
@@ -63,8 +64,23 @@ def test_gauss_newton_step_converges(sub):
     X = np.column_stack([RNG.uniform(-300, 300, 8), RNG.uniform(-300, 300, 8), RNG.uniform(0, 50, 8)])
     x = col.project(X, M, X0, 100.0)
     q = np.array([0.0, 0.0, 0.3, 80.0, 70.0, 780.0])
-    for _ in range(8):
-        q = expect_array(sub.gauss_newton_step(x, X, 100.0, q), shape=(6,), finite=True, name="gauss_newton_step")
+    # the first step, with hints for the classic mistakes
+    ell = (x - col.project(X, opk_to_matrix(*q[:3]), q[3:], 100.0, allow_behind=True)).ravel()
+    A = col.project_jacobians(X, q[:3], q[3:], 100.0, allow_behind=True).d_eo.reshape(-1, 6)
+    dq = np.linalg.solve(A.T @ A, A.T @ ell)
+    first = expect_array(sub.gauss_newton_step(x, X, 100.0, q), shape=(6,), finite=True, name="gauss_newton_step")
+    expect_close(first, q + dq, rtol=1e-6, atol=1e-8, name="the first step from q0", hints=[
+        (q - dq, "the step has the wrong sign: the misclosure is observed minus computed, l = x_obs - x(q), "
+                 "and the new vector is q + dq"),
+        (dq, "return the new vector q + dq, not the increment dq"),
+    ])
+    q = first
+    try:
+        for _ in range(7):
+            q = expect_array(sub.gauss_newton_step(x, X, 100.0, q), shape=(6,), finite=True, name="gauss_newton_step")
+    except BehindCameraError:
+        raise GradingFailure("the iteration diverged until the camera was behind the points: check the sign of the "
+                             "misclosure l = x_obs - x(q) and that the step is added", kind="value") from None
     expect_close(q, [0.02, -0.01, 0.4, 100.0, 50.0, 800.0], atol=1e-6, name="q after 8 steps")
 
 

@@ -61,3 +61,13 @@ def test_rrv_simple(sub):
 @pytest.mark.points(1)
 def test_expected_rms(sub):
     expect_close(sub.expected_rms(2.0, 100, 19), 1.8, name="expected_rms(2, 100, 19)")
+
+
+@pytest.mark.question("q5")
+@pytest.mark.points(1)
+def test_rms_ratio_small_block(sub):
+    """fewer unknowns leave the larger expected RMS"""
+    r = sub.rms_ratio(100, 19, 10)
+    expect_close(r, np.sqrt(90 / 81), rtol=1e-9, name="rms_ratio(100, 19, 10)",
+                 hints=[(1 / np.sqrt(90 / 81), "the ratio is upside down: CRO-BBA's RMS over BBA's"),
+                        (90 / 81, "that is the ratio of the variances; the RMS is its square root")])
