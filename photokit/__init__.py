@@ -15,19 +15,22 @@ from __future__ import annotations
 
 import importlib
 
-from . import camera, collinearity, dlt, errors, lsq, resection, rotation, similarity, triangulation, twoview
-
 __version__ = "0.1.0"
 
 __all__ = ["camera", "collinearity", "dlt", "errors", "lsq", "resection", "rotation", "similarity",
            "triangulation", "twoview", "datasets", "symbolic", "plot", "grading", "__version__"]
 
-_LAZY = {"symbolic", "plot", "cli", "grading", "datasets"}
+# every sub-module is imported on first use: ``import photokit`` costs nothing, which matters to the
+# grader (it starts a fresh interpreter per notebook) and to scripts that need one module only
+_LAZY = {"camera", "collinearity", "dlt", "errors", "lsq", "resection", "rotation", "similarity", "triangulation",
+         "twoview", "symbolic", "plot", "cli", "grading", "datasets"}
 
 
 def __getattr__(name: str):
     if name in _LAZY:
-        return importlib.import_module(f".{name}", __name__)
+        mod = importlib.import_module(f".{name}", __name__)
+        globals()[name] = mod
+        return mod
     raise AttributeError(f"module 'photokit' has no attribute {name!r}")
 
 

@@ -45,19 +45,33 @@ class TestCase:
                                                "doc", "timeout")}
 
 
+_LIGHT = None
+
+
 def load_module(path: Path):
-    """Import a test file under a unique name (never shared between gradings)."""
+    """Import a test file under a unique name (never shared between gradings).  When this process has not
+    imported pytest, the file gets a light stand-in (:mod:`._pytest_light`): grading starts faster."""
+    global _LIGHT
     with _LOCK:
         name = f"_photokit_tests_{path.stem}_{next(_COUNTER)}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses and pickling inside a test module need it
-    try:
-        spec.loader.exec_module(mod)
-    except Exception as e:
-        raise CollectError(f"{path.name} could not be imported: {type(e).__name__}: {e}") from None
-    finally:
-        sys.modules.pop(name, None)
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod  # dataclasses and pickling inside a test module need it
+        light = "pytest" not in sys.modules
+        if light:
+            if _LIGHT is None:
+                from ._pytest_light import light_pytest
+
+                _LIGHT = light_pytest()
+            sys.modules["pytest"] = _LIGHT
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as e:
+            raise CollectError(f"{path.name} could not be imported: {type(e).__name__}: {e}") from None
+        finally:
+            sys.modules.pop(name, None)
+            if light and sys.modules.get("pytest") is _LIGHT:
+                del sys.modules["pytest"]
     return mod
 
 
@@ -80,7 +94,7 @@ def _cases(marks) -> list[tuple[str, dict]]:
         vals = list(m.args[1])
         axis = []
         for i, v in enumerate(vals):
-            if hasattr(v, "values") and type(v).__name__ == "ParameterSet":
+            if hasattr(v, "values") and type(v).__name__ == "ParameterSet":  # pytest.param(...)
                 v = v.values if len(names) > 1 else v.values[0]
             kw = dict(zip(names, v if len(names) > 1 else (v,), strict=True))
             label = str(ids[i]) if ids is not None and i < len(ids) else "-".join(str(x) for x in kw.values())

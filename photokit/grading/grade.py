@@ -307,23 +307,6 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
     verdicts: dict = {}
     status = "graded"
 
-    from .collect import CollectError, collect
-
-    try:
-        cases = collect(ex.public_tests, default_timeout=ex.limits.test)
-        if ex.hidden_tests.is_file():
-            cases += collect(ex.hidden_tests, default_timeout=ex.limits.test)
-        tests = [c.meta() for c in cases]
-    except CollectError as e:
-        cases = []
-        tests = _static_tests(ex)
-        instructor.append(f"collection error: {e}")
-        notes.append("The tests could not be loaded (an error of the exercise, not of your notebook); tell your "
-                     "instructor.")
-        for t in tests:
-            t["missing_reason"] = "not run: the tests could not be loaded"
-        status = "tests not loadable"
-
     cells_md = []
     try:
         cells = read_notebook_cells(submission)
@@ -334,15 +317,39 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
     except Exception as e:  # noqa: BLE001 -- whatever is wrong with the file, say it and give 0
         notes.append(f"The submission {submission.name} is not a readable Jupyter notebook ({type(e).__name__}: "
                      f"{str(e)[:200]}). Submit the .ipynb file saved by Jupyter.")
-        for t in tests:
-            t["missing_reason"] = "not run: the submission is not a readable notebook"
-        cells, cases, status = None, [], "unreadable notebook"
+        cells, status = None, "unreadable notebook"
     if cells is not None and not any(c.strip() for c in cells):
         notes.append("The notebook has no code: nothing to grade.")
 
-    if cells is not None and cases:
-        status = _grade_in_child(ex, cells, cases, tests, deadline, python, user, notes, instructor, problems,
-                                 verdicts)
+    def collect_tests():
+        from .collect import CollectError, collect
+
+        try:
+            cases = collect(ex.public_tests, default_timeout=ex.limits.test)
+            if ex.hidden_tests.is_file():
+                cases += collect(ex.hidden_tests, default_timeout=ex.limits.test)
+            return cases, [c.meta() for c in cases]
+        except CollectError as e:
+            tests = _static_tests(ex)
+            instructor.append(f"collection error: {e}")
+            notes.append("The tests could not be loaded (an error of the exercise, not of your notebook); tell "
+                         "your instructor.")
+            for t in tests:
+                t["missing_reason"] = "not run: the tests could not be loaded"
+            return [], tests
+
+    if cells is None:
+        cases, tests = collect_tests()
+        for t in tests:
+            t.setdefault("missing_reason", "not run: the submission is not a readable notebook")
+    else:
+        # the child starts (interpreter, numpy, the notebook's cells) while this process imports the tests
+        holder: dict = {}
+        status = _grade_in_child(ex, cells, collect_tests, holder, deadline, python, user, notes, instructor,
+                                 problems, verdicts)
+        cases, tests = holder["cases"], holder["tests"]
+        if not cases and status == "graded":
+            status = "tests not loadable"
     elapsed = time.monotonic() - t0
     s, m, per_q = _write_outputs(out, ex, tests, verdicts, notebook_problems=problems, notes=notes, elapsed=elapsed,
                                  redact=redact, instructor_notes=instructor)
@@ -353,7 +360,8 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
     return GradeResult(submission, out, s, m, elapsed, status, tuple((q, a, b) for q, (a, b) in per_q.items()))
 
 
-def _grade_in_child(ex, cells, cases, tests, deadline, python, user, notes, instructor, problems, verdicts) -> str:
+def _grade_in_child(ex, cells, collect_tests, holder, deadline, python, user, notes, instructor, problems,
+                    verdicts) -> str:
     from .sandbox import StudentProcess, StudentUnavailable, _uid_slot
 
     data = []
@@ -376,8 +384,17 @@ def _grade_in_child(ex, cells, cases, tests, deadline, python, user, notes, inst
                               cell_timeout=ex.limits.cell, deadline=deadline, rlimits=ex.limits.rlimits(),
                               python=python, uid=uid)
         try:
+            launch_error = None
             try:
-                ready = proc.start()
+                proc.launch()
+            except StudentUnavailable as e:
+                launch_error = e
+            cases, tests = collect_tests()
+            holder.update(cases=cases, tests=tests)
+            try:
+                if launch_error is not None:
+                    raise launch_error
+                ready = proc.await_ready() if cases else None
             except StudentUnavailable as e:
                 ready = None
                 reason = str(e)

@@ -313,6 +313,11 @@ class StudentProcess:
     def start(self):
         """Start (or restart) the child and run the notebook; returns the "ready" reply or raises
         :class:`StudentUnavailable`."""
+        self.launch()
+        return self.await_ready()
+
+    def launch(self):
+        """Start the child and hand it the notebook, without waiting (the grader collects its tests meanwhile)."""
         if self.starts >= _MAX_STARTS:
             raise StudentUnavailable(self.dead_reason or "the notebook's process could not be started")
         if time.monotonic() >= self.deadline:
@@ -346,10 +351,23 @@ class StudentProcess:
         self._drain.start()
         self.chan = Channel(rep_r, req_w)
         self.dead_reason = None
-        limit = min(self.deadline, time.monotonic() + 15)  # start-up: interpreter, numpy, the guards
+        self._start_limit = limit = min(self.deadline, time.monotonic() + 15)  # interpreter, numpy, the guards
         try:
             self.chan.send({"cells": self.cells, "cell_timeout": self.cell_timeout, "forbidden": self.forbidden,
                             "rlimits": self.rlimits}, limit)
+        except ChannelError as e:
+            self._died(e, "while it started")
+            if self.first_ready is None:
+                self.starts = _MAX_STARTS
+            raise StudentUnavailable(self.dead_reason) from None
+
+    def await_ready(self):
+        """Wait for the notebook's cells to run (each with its own deadline); the "ready" reply."""
+        if self.chan is None:
+            raise StudentUnavailable(self.dead_reason or "the notebook's process is not running")
+        limit = max(self._start_limit, time.monotonic() + 1.0) if self.first_ready is None else self._start_limit
+        limit = min(limit, self.deadline)
+        try:
             seen = 0
             while True:  # one message before each cell, then "ready": each cell has its own deadline here too
                 ready = self.chan.recv(limit)

@@ -238,3 +238,25 @@ def test_release_writes_the_graded_points_into_the_headings(tmp_path):
     for t in graded["tests"]:
         per_q[t["tags"][0]] = per_q.get(t["tags"][0], 0) + t["max_score"]
     assert per_q == {"q1": 5, "q2": 3, "q3": 1}
+
+
+def test_grading_does_not_import_heavy_modules(tmp_path):
+    """A fresh grading process reads the notebook as JSON (no nbformat) and gives the tests a light pytest;
+    the light and the real pytest give the same test list."""
+    import subprocess
+    import sys
+
+    sol = _solution_notebook(TOY, tmp_path)
+    code = ("import sys, json\nfrom photokit.grading.grade import grade\n"
+            f"r = grade({str(sol)!r}, {str(TOY)!r}, {str(tmp_path / 'g')!r})\n"
+            "print(json.dumps([r.score, [m for m in ('pytest', 'nbformat', 'jupytext', 'jsonschema', 'scipy') "
+            "if m in sys.modules]]))\n"
+            "from pathlib import Path\nfrom photokit.grading.collect import collect\n"
+            f"print(json.dumps([c.meta() for c in collect(Path({str(TOY / 'tests' / 'test_public.py')!r}))]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=tmp_path).stdout.splitlines()
+    score, heavy = json.loads(out[0])
+    assert score == 9.0 and heavy == []
+    from photokit.grading.collect import collect
+
+    assert json.loads(out[1]) == [c.meta() for c in collect(TOY / "tests" / "test_public.py")]
