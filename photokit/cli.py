@@ -8,6 +8,7 @@ Sub-commands:
 * ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
+* ``photokit new-exercise NAME`` -- a new exercise set from a template.
 * ``photokit adjust FILE|FOLDER [--json OUT]`` -- bundle adjustment of a BAL problem or a DBAT-style block.
 """
 
@@ -166,6 +167,14 @@ def _grade(args) -> int:
     return 0
 
 
+def _new_exercise(args) -> int:
+    from .grading.template import new_exercise
+
+    d = new_exercise(args.name, title=args.title)
+    print(f"exercise created in {d}: edit {d.name}.py and tests/, then `photokit release {d} --out DIR`")
+    return 0
+
+
 def _package(args) -> int:
     from .grading.package import package
 
@@ -292,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--block-seed", type=int, help="seed of the simulated city and tie points (default 0)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=_cro_experiment)
+    n = sub.add_parser("new-exercise", help="create an exercise folder from a template that releases and grades")
+    n.add_argument("name", help="the folder to create (its name is the exercise id)")
+    n.add_argument("--title", help="the exercise's title (default: from the name)")
+    n.set_defaults(func=_new_exercise)
     k = sub.add_parser("package", help="build a Gradescope autograder zip")
     k.add_argument("exercise", help="exercise folder")
     k.add_argument("--out", required=True, help="zip file (or folder to put <id>_autograder.zip in)")

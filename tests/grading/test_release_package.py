@@ -260,3 +260,29 @@ def test_grading_does_not_import_heavy_modules(tmp_path):
     from photokit.grading.collect import collect
 
     assert json.loads(out[1]) == [c.meta() for c in collect(TOY / "tests" / "test_public.py")]
+
+
+def test_new_exercise_template_releases_and_grades(tmp_path):
+    """The template is a working exercise: released leak-free, its solution full marks, its stub zero, a
+    hint for the classic mistake, the reference implementation forbidden."""
+    from photokit.cli import main
+
+    d = tmp_path / "ex09_plane"
+    assert main(["new-exercise", str(d), "--title", "Rotations in the plane"]) == 0
+    assert main(["new-exercise", str(d)]) == 1  # never over an existing exercise
+    assert main(["new-exercise", str(tmp_path / "9bad")]) == 1
+    ex = load_exercise(d)
+    assert ex.title == "Rotations in the plane" and ex.forbidden["q2"] == ("photokit.rotation.rotation_2d",)
+    rel = release(d, tmp_path / "rel")
+    assert grade(_solution_notebook(d, tmp_path), d, tmp_path / "g1").score == 6.0
+    assert grade(rel.out / ex.notebook_name, d, tmp_path / "g2").score == 0.0
+    nb = nbformat.read(rel.out / ex.notebook_name, as_version=4)
+    cell = next(c for c in nb.cells if "def rot2(" in c.source)
+    cell.source = ("def rot2(theta):\n    from photokit.rotation import rotation_2d\n    return rotation_2d(theta)\n")
+    cell = next(c for c in nb.cells if "def to_radians(" in c.source)
+    cell.source = "def to_radians(deg):\n    return np.asarray(deg, dtype=float) * 180 / np.pi\n"
+    nbformat.write(nb, tmp_path / "s.ipynb")
+    res = grade(tmp_path / "s.ipynb", d, tmp_path / "g3").results
+    out = {t["name"].split(" ")[1]: t["output"] for t in res["tests"]}
+    assert "Hint: that converts radians to degrees" in out["test_to_radians_right_angle"]
+    assert "implement this yourself" in out["test_rot2_quarter_turn"] and res["score"] == 0
