@@ -66,6 +66,8 @@ def encode(obj, *, what: str = "value") -> bytes:
             return x if math.isfinite(x) else {"f": repr(x)}
         if isinstance(x, np.bool_):
             return bool(x)
+        if isinstance(x, np.str_):
+            return str(x)
         if isinstance(x, np.integer):
             return enc(int(x), depth)
         if isinstance(x, np.floating):
@@ -74,7 +76,7 @@ def encode(obj, *, what: str = "value") -> bytes:
             if x.dtype.kind not in "biufc" or x.dtype.fields is not None:
                 raise NotPlain(f"the {what} is a numpy array of dtype {x.dtype}; only numbers and booleans are "
                                "accepted")
-            a = np.ascontiguousarray(x, dtype=x.dtype.newbyteorder("<") if x.dtype.itemsize > 1 else x.dtype)
+            a = np.asarray(x, dtype=x.dtype.newbyteorder("<") if x.dtype.itemsize > 1 else x.dtype, order="C")
             dt = a.dtype.str
             if dt not in DTYPES:
                 a = a.astype("<f8")
