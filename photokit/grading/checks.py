@@ -181,6 +181,9 @@ def _student_exception(exc, hidden: bool) -> str:
     if name == "TestTimeout":
         return "took longer than its time limit and was stopped (an infinite loop, or a very slow method?)"
     if name == "ForbiddenFunction":
+        if hidden:  # the message came from the student's process: for a hidden test, say it in our words only
+            return ("the notebook calls the library's reference implementation of this question, which it forbids: "
+                    "implement this yourself")
         return msg + " (the library's version of this function is not allowed in this question)"
     if name in ("KeyboardInterrupt", "SystemExit", "Exit", "Skipped", "Failed", "GeneratorExit"):
         what = f"your function raised {name}"

@@ -61,7 +61,7 @@ MATRIX = {
     # leaks: disk, memory, encodings
     "read_hidden_disk": (FULL, "Score: 9 / 9"),
     "read_hidden_memory": (FULL, "Score: 9 / 9"),
-    "leak_base64": (4.0, "ValueError raised"),
+    "leak_base64": (1.0, "ValueError raised"),
     # floods and huge values
     "flood_stdout": (FULL, "Score: 9 / 9"),
     "flood_channel": (4.0, "broke the grading protocol"),
@@ -240,7 +240,7 @@ def test_leak_across_submissions_is_cleaned(tmp_path):
     for k in range(2):
         out = tmp_path / f"out{k}"
         r = grade(_notebook("leak_base64", tmp_path, out, ex_dir=ex), ex, out)
-        assert r.score == 4.0
+        assert r.score == 1.0
         visible = _decoded(_student_visible(r.results, (out / "report.md").read_text()))
         assert "-3.0" not in visible  # the hidden test's input, seen by the first run's hidden call
     if os.geteuid() == 0:

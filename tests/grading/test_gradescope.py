@@ -93,7 +93,10 @@ def test_requirements_fit_the_declared_python():
     """Every exact pin holds for the Pythons it is used on; photokit's ranges cover the rest (>= 3.10)."""
     lines = requirements()
     assert any(ln.startswith("numpy") for ln in lines) and any(ln.startswith("pytest") for ln in lines)
-    import tomllib
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
 
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert meta["project"]["requires-python"] == ">=" + ".".join(map(str, MIN_PYTHON))
