@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-__all__ = ["NotPlain", "ChannelError", "ChannelTimeout", "encode", "decode", "Channel", "MAX_MESSAGE"]
+__all__ = ["NotPlain", "ChannelError", "ChannelTimeout", "ChannelClosed", "encode", "decode", "Channel", "MAX_MESSAGE"]
 
 #: The largest message (bytes) either side accepts.
 MAX_MESSAGE = 32 * 1024 * 1024
@@ -42,6 +42,10 @@ class ChannelError(RuntimeError):
 
 class ChannelTimeout(ChannelError):
     """No complete message within the time allowed."""
+
+
+class ChannelClosed(ChannelError):
+    """The other side closed its end (it is exiting, or exited)."""
 
 
 def _describe(obj) -> str:
@@ -220,7 +224,7 @@ class Channel:
             except BlockingIOError:
                 continue
             if not chunk:
-                raise ChannelError("the other side closed the channel")
+                raise ChannelClosed("the other side closed the channel")
             parts.append(chunk)
             got += len(chunk)
         return b"".join(parts)
@@ -249,7 +253,7 @@ class Channel:
             except BlockingIOError:
                 continue
             except (BrokenPipeError, OSError) as e:
-                raise ChannelError(f"the other side closed the channel ({type(e).__name__})") from None
+                raise ChannelClosed(f"the other side closed the channel ({type(e).__name__})") from None
             data = data[k:]
 
     def send(self, obj, deadline: float | None = None, *, what: str = "value") -> None:

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .checks import GradingFailure
-from .plain import Channel, ChannelError, ChannelTimeout, NotPlain, encode
+from .plain import Channel, ChannelClosed, ChannelError, ChannelTimeout, NotPlain, encode
 
 __all__ = ["StudentError", "StudentProcess", "StudentProxy", "StudentUnavailable", "UID_POOL"]
 
@@ -390,7 +390,8 @@ class StudentProcess:
 
     def _died(self, err, when: str):
         """Kill the child after ``err`` and record why, in words for the student."""
-        rc = self._kill_session()
+        # a child that closed the channel is on its way out: let it finish, so that its exit code is known
+        rc = self._kill_session(wait=1.0 if isinstance(err, ChannelClosed) else 0.05)
         if isinstance(err, ChannelTimeout):
             if time.monotonic() >= self.deadline - 0.05:
                 why = "the grading run reached its time limit and the process running your notebook was stopped"
@@ -409,14 +410,14 @@ class StudentProcess:
         self.events.append(self.dead_reason)
         self.chan = None
 
-    def _kill_session(self):
+    def _kill_session(self, wait: float = 0.05):
         if self.proc is None:
             return None
         rc = self.proc.poll()
         if rc is None:
             # give a process that is exiting on its own a moment, so that its exit code is known
             with contextlib.suppress(subprocess.TimeoutExpired):
-                rc = self.proc.wait(timeout=0.05)
+                rc = self.proc.wait(timeout=wait)
         with contextlib.suppress(OSError):
             os.killpg(self.proc.pid, signal.SIGKILL)
         if rc is None:
