@@ -14,7 +14,7 @@ import numpy as np
 from photokit.grading import check
 
 # %% [markdown]
-# ## q1 — The omega-phi-kappa matrix (3 points)
+# ## q1 — The omega-phi-kappa matrix (5 points)
 #
 # Write `build_M(omega, phi, kappa)` returning the photogrammetric object→image matrix
 # $M = M_\kappa M_\varphi M_\omega$ of the CE597 slides (chapter 1, §1.2–1.3), with the *passive*
@@ -43,7 +43,7 @@ def build_M(omega, phi, kappa):
 check("q1")
 
 # %% [markdown]
-# ## q2 — Orthogonality conditions (2 points)
+# ## q2 — Orthogonality conditions (3 points)
 #
 # A rotation's nine elements satisfy six conditions (CE597, "orthogonality conditions"; chapter 1,
 # §1.1): the three columns have unit length and are mutually orthogonal. Write
@@ -67,7 +67,7 @@ def orthogonality_residuals(R):
 check("q2")
 
 # %% [markdown]
-# ## q3 — Extracting the angles (3 points)
+# ## q3 — Extracting the angles (4 points)
 #
 # Write `extract_opk(M)` returning `np.array([omega, phi, kappa])` for a matrix
 # $M = M_\kappa M_\varphi M_\omega$, with $\varphi \in [-\pi/2, \pi/2]$ and $\omega, \kappa \in (-\pi, \pi]$
@@ -89,7 +89,7 @@ def extract_opk(M):
 check("q3")
 
 # %% [markdown]
-# ## q4 — A partial derivative by hand (2 points)
+# ## q4 — A partial derivative by hand (3 points)
 #
 # Least squares needs the derivatives of $M$ (chapter 1, §1.7). Derive $\partial M / \partial\kappa$
 # by hand — only $M_\kappa$ depends on $\kappa$ — and write `dM_dkappa(omega, phi, kappa)`

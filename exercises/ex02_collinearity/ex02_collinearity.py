@@ -21,7 +21,7 @@ with open("data/photo.json", encoding="utf-8") as f:
 M_photo = opk_to_matrix(*np.deg2rad(photo["omega_phi_kappa_deg"]))
 
 # %% [markdown]
-# ## q1 — The collinearity equations (3 points)
+# ## q1 — The collinearity equations (5 points)
 #
 # Write `collinearity(X, M, X0, c, xp, yp)` returning the `(N, 2)` image coordinates of the `(N, 3)`
 # object points `X` (chapter 2, §2.2):
@@ -45,7 +45,7 @@ print(xy_photo)
 check("q1")
 
 # %% [markdown]
-# ## q2 — Brown's distortion (2 points)
+# ## q2 — Brown's distortion (3 points)
 #
 # Write `brown_offset(xy, xp, yp, k1, k2, k3, p1, p2)` returning the `(N, 2)` displacements
 # $(\Delta x, \Delta y)$ of the CE597 slides (chapter 2, §2.5), with $\bar x = x - x_p$,
@@ -71,7 +71,7 @@ def brown_offset(xy, xp, yp, k1, k2, k3, p1, p2):
 check("q2")
 
 # %% [markdown]
-# ## q3 — Correcting measured coordinates (2 points)
+# ## q3 — Correcting measured coordinates (3 points)
 #
 # A calibration certificate like the RC10's gives the distortion in the *correction* form: it is
 # evaluated at the **measured** coordinates and subtracted, $x = \check x - \Delta(\check x)$
@@ -90,7 +90,7 @@ def correct(xy_measured, xp, yp, k1, k2, k3, p1, p2):
 check("q3")
 
 # %% [markdown]
-# ## q4 — The projection matrix (2 points)
+# ## q4 — The projection matrix (3 points)
 #
 # Write `projection_matrix(M, X0, c, xp, yp)` returning the `(3, 4)` matrix $P$ for which
 # $P\,[X, Y, Z, 1]^\top \sim [x, y, 1]^\top$ reproduces `collinearity` (chapter 2, §2.6). Hint:
@@ -109,7 +109,7 @@ def projection_matrix(M, X0, c, xp, yp):
 check("q4")
 
 # %% [markdown]
-# ## q5 — Decomposing a projection matrix (3 points)
+# ## q5 — Decomposing a projection matrix (5 points)
 #
 # Given $P \sim K R [I \mid -X_0]$ (any non-zero scale, either sign), recover $c, x_p, y_p$ and
 # $X_0$ (chapter 2, §2.6; Schindler eq. 7). Write `decompose(P)` returning
@@ -136,7 +136,7 @@ def decompose(P):
 check("q5")
 
 # %% [markdown]
-# ## q6 — Derivatives with respect to the projection centre (2 points)
+# ## q6 — Derivatives with respect to the projection centre (3 points)
 #
 # For the least-squares resection of chapter 4 you need $\partial(x, y)/\partial(X_0, Y_0, Z_0)$.
 # Differentiate the equations of q1 by hand (the quotient rule; $\partial [U, V, W]^\top / \partial X_0^\top = -M$)

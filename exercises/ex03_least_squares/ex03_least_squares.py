@@ -11,7 +11,7 @@ import numpy as np
 from photokit.grading import check
 
 # %% [markdown]
-# ## q1 — The normal equations by hand (2 points)
+# ## q1 — The normal equations by hand (3 points)
 #
 # For the Gauss-Markov model $y = Ax + e$, $e \sim (0, \sigma_0^2 P^{-1})$ (chapter 3, §3.1), write
 # `normal_equations(A, y, p)` returning the tuple `(N, n)` with $N = A^\top P A$ and $n = A^\top P y$.
@@ -30,7 +30,7 @@ def normal_equations(A, y, p):
 check("q1")
 
 # %% [markdown]
-# ## q2 — sigma0 and the redundancy (2 points)
+# ## q2 — sigma0 and the redundancy (3 points)
 #
 # Given an estimate `x`, write `sigma0_and_redundancy(A, y, p, x)` returning the tuple
 # `(sigma0, r)`: the a posteriori $\hat\sigma_0 = \sqrt{\tilde e^\top P \tilde e / r}$ with
@@ -71,7 +71,7 @@ def radius_step(areas, R0):
 check("q3")
 
 # %% [markdown]
-# ## q4 — Normalised residuals (2 points)
+# ## q4 — Normalised residuals (3 points)
 #
 # Baarda's test statistic for uncorrelated observations is $w_i = \tilde e_i / (\sigma_i \sqrt{r_i})$
 # with $\sigma_i = \sigma_0/\sqrt{p_i}$ (the **a priori** $\sigma_0$), the redundancy numbers
@@ -97,7 +97,7 @@ def normalized_residuals(A, y, p, sigma0_prior):
 check("q4")
 
 # %% [markdown]
-# ## q5 — Finding a blunder (2 points)
+# ## q5 — Finding a blunder (3 points)
 #
 # Write `find_blunder(A, y, p, sigma0_prior, k=3.29)` returning the index of the observation with
 # the largest $|w_i|$ if that exceeds the critical value `k` ($\alpha = 0.1\,\%$), and `None` if no

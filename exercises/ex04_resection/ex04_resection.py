@@ -13,7 +13,7 @@ from photokit.grading import check
 from photokit.rotation import opk_to_matrix
 
 # %% [markdown]
-# ## q1 — The two DLT rows of one point (2 points)
+# ## q1 — The two DLT rows of one point (3 points)
 #
 # The condition $[x]_\times P X = 0$ gives, for the homogeneous $X = (X, Y, Z, 1)$ and $p$ the rows of
 # $P$ stacked, the two rows $(0^\top, -X^\top, yX^\top)$ and $(X^\top, 0^\top, -xX^\top)$ (chapter 4,
@@ -31,7 +31,7 @@ def dlt_rows(x, y, X, Y, Z):
 check("q1")
 
 # %% [markdown]
-# ## q2 — Solving the DLT by the SVD (3 points)
+# ## q2 — Solving the DLT by the SVD (5 points)
 #
 # Write `dlt_solve(x, X)` for `(N, 2)` image and `(N, 3)` object points (N ≥ 6): stack the rows of q1,
 # take the right singular vector of the smallest singular value, and reshape it to the `(3, 4)`
@@ -49,7 +49,7 @@ def dlt_solve(x, X):
 check("q2")
 
 # %% [markdown]
-# ## q3 — The projection centre of P (2 points)
+# ## q3 — The projection centre of P (3 points)
 #
 # $P = [A \mid a]$ with $A = KR$ and $a = -KRX_0$ (Schindler eq. 7), so $X_0 = -A^{-1}a$. Write
 # `camera_centre(P)` returning the `(3,)` centre. (It is also the null vector of $P$.)
@@ -66,7 +66,7 @@ def camera_centre(P):
 check("q3")
 
 # %% [markdown]
-# ## q4 — The angles between three rays (2 points)
+# ## q4 — The angles between three rays (3 points)
 #
 # Grunert's solution starts from the angles between the rays $j_i \propto (x_i, y_i, -c)$ of three
 # image points (chapter 4, §4.3). Write `ray_cosines(x, c)` for `(3, 2)` image points returning
@@ -87,7 +87,7 @@ def ray_cosines(x, c):
 check("q4")
 
 # %% [markdown]
-# ## q5 — One Gauss-Newton step of the space resection (3 points)
+# ## q5 — One Gauss-Newton step of the space resection (5 points)
 #
 # The unknowns are $q = (\omega, \varphi, \kappa, X_0, Y_0, Z_0)$. Linearise at $q$:
 # $\ell = x_\text{obs} - x(q)$ (flattened `x1, y1, x2, y2, ...`),
@@ -110,7 +110,7 @@ def gauss_newton_step(x, X, c, q):
 check("q5")
 
 # %% [markdown]
-# ## q6 — sigma0 of a resection (1 point)
+# ## q6 — sigma0 of a resection (2 points)
 #
 # Write `resection_sigma0(residuals)` for the `(N, 2)` residuals of an unweighted resection of N
 # points: $\hat\sigma_0 = \sqrt{v^\top v / r}$ with the redundancy $r = 2N - 6$. (DeWitt's program

@@ -12,7 +12,7 @@ from photokit.grading import check
 from photokit.rotation import opk_to_matrix
 
 # %% [markdown]
-# ## q1 — The essential matrix of a pose (2 points)
+# ## q1 — The essential matrix of a pose (3 points)
 #
 # Write `essential_from_pose(R, t)` returning $E = [t]_\times R$ (chapter 5, §5.1), a `(3, 3)` array.
 
@@ -29,7 +29,7 @@ def essential_from_pose(R, t):
 check("q1")
 
 # %% [markdown]
-# ## q2 — The epipolar constraint (2 points)
+# ## q2 — The epipolar constraint (3 points)
 #
 # Write `epipolar_residuals(F, x1, x2)` returning, for `(N, 2)` points, the `(N,)` values
 # $\tilde x_2^\top F \tilde x_1$ with $\tilde x = (x, y, 1)$. For true correspondences they vanish.
@@ -47,7 +47,7 @@ def epipolar_residuals(F, x1, x2):
 check("q2")
 
 # %% [markdown]
-# ## q3 — Linear triangulation (3 points)
+# ## q3 — Linear triangulation (5 points)
 #
 # For each point stack the four rows $x_k P_k^{(3)} - P_k^{(1)}$ and $y_k P_k^{(3)} - P_k^{(2)}$ of the
 # two cameras ($P^{(i)}$ the rows of $P$), take the SVD null vector and dehomogenise (chapter 5, §5.4).
@@ -69,7 +69,7 @@ def triangulate_two(P1, P2, x1, x2):
 check("q3")
 
 # %% [markdown]
-# ## q4 — The parallax equations (2 points)
+# ## q4 — The parallax equations (3 points)
 #
 # For a normal (vertical) stereo pair in Wolf's model frame — left photo at $(0, 0, c)$, right photo at
 # $(b, 0, c)$, both with $M = I$ — a point with left image coordinates $(x_l, y_l)$ and $x$-parallax
@@ -88,7 +88,7 @@ def parallax_point(xl, yl, xr, c, b):
 check("q4")
 
 # %% [markdown]
-# ## q5 — Applying a 3D similarity (2 points)
+# ## q5 — Applying a 3D similarity (4 points)
 #
 # Wolf's seven-parameter transformation is $X = s\,M^\top x + T$ with $M$ the omega-phi-kappa matrix
 # (chapter 5, §5.5). Write `helmert_apply(s, omega, phi, kappa, T, x)` for `(N, 3)` model points.

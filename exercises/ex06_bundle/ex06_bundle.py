@@ -11,7 +11,7 @@ import numpy as np
 from photokit.grading import check
 
 # %% [markdown]
-# ## q1 — Equations, unknowns, redundancy (1 point)
+# ## q1 — Equations, unknowns, redundancy (2 points)
 #
 # The CE597 slides count a block of 4 images in two strips, each image seeing 6 points of which 4
 # are tie points: 48 equations, 36 unknowns, redundancy 12 (chapter 6, §6.1). Write
@@ -31,7 +31,7 @@ def block_counts(n_images, n_tie, obs_per_image):
 check("q1")
 
 # %% [markdown]
-# ## q2 — The normal-matrix blocks of one point (2 points)
+# ## q2 — The normal-matrix blocks of one point (3 points)
 #
 # A point seen in $k$ images has, per observation $i$, the Jacobian blocks $J_{c,i}$ (2×6, with
 # respect to its image) and $J_{X,i}$ (2×3, with respect to the point). Write
@@ -56,7 +56,7 @@ def normal_blocks(Jc, JX):
 check("q2")
 
 # %% [markdown]
-# ## q3 — The reduced camera system (2 points)
+# ## q3 — The reduced camera system (4 points)
 #
 # With $N = \begin{bmatrix} U & W \\ W^\top & V\end{bmatrix}$, $V$ block-diagonal over the points, the
 # reduced system is $\bar N = U - W V^{-1} W^\top$ and $\bar n = n_c - W V^{-1} n_p$ (chapter 6, §6.3).
@@ -81,7 +81,7 @@ def reduced_system(U, W, V_blocks, nc, np_):
 check("q3")
 
 # %% [markdown]
-# ## q4 — Back-substitution of the points (2 points)
+# ## q4 — Back-substitution of the points (3 points)
 #
 # Once $\delta c$ is known, every point follows from its own 3×3 system:
 # $\delta p = V^{-1}(n_p - W^\top \delta c)$. Write `back_substitute(W, V_blocks, np_, dc)` returning
@@ -99,7 +99,7 @@ def back_substitute(W, V_blocks, np_, dc):
 check("q4")
 
 # %% [markdown]
-# ## q5 — sigma0 of a bundle (1 point)
+# ## q5 — sigma0 of a bundle (2 points)
 #
 # photokit reports the cost $\tfrac12 \sum (v/\sigma)^2$. Write `sigma0_from_cost(cost, redundancy)`
 # returning $\hat\sigma_0 = \sqrt{v^\top P v / r}$ (chapter 6; the CRO paper's eq. 9).

@@ -14,7 +14,7 @@ from photokit.grading import check
 from photokit.rotation import euler_jacobian, euler_to_matrix
 
 # %% [markdown]
-# ## q1 — Composing a rig pose (1 point)
+# ## q1 — Composing a rig pose (1.5 points)
 #
 # The oblique image of an epoch has $G_\mu = G_\tau G_\nu$ (eq. 1). Write
 # `compose_pose(R_tau, t_tau, R_nu, t_nu)` returning the tuple `(R_mu, t_mu)` for `(3, 3)` rotations
@@ -32,7 +32,7 @@ def compose_pose(R_tau, t_tau, R_nu, t_nu):
 check("q1")
 
 # %% [markdown]
-# ## q2 — Counting unknowns (1 point)
+# ## q2 — Counting unknowns (2 points)
 #
 # A rig of `k` cameras flies `m` epochs over `n` tie points, every camera exposing at every epoch.
 # Write `unknowns(k, m, n)` returning the tuple `(p_bba, p_cro)`: the number of unknowns of the
@@ -49,7 +49,7 @@ def unknowns(k, m, n):
 check("q2")
 
 # %% [markdown]
-# ## q3 — The block $J_D$ (3 points)
+# ## q3 — The block $J_D$ (4 points)
 #
 # The derivative of the projection of point `X` in the oblique image with respect to the relative
 # orientation $g_\tau = [\alpha, \beta, \gamma, t_\tau]$ is (eq. 7)
@@ -100,7 +100,7 @@ def rrv(v, p):
 check("q4")
 
 # %% [markdown]
-# ## q5 — Reading Fig. 4 (1 point)
+# ## q5 — Reading Fig. 4 (3 points)
 #
 # In the paper's block ($\ell \approx 2 \cdot 12\,000$ equations, $p_{bba} = 4500$,
 # $p_{cro} = 2604$) the image noise is $\sigma = 1$ px. Write `expected_rms(sigma, l, p)` returning
