@@ -280,6 +280,7 @@ class StudentProcess:
         self.events: list[str] = []  # what happened to the process, in words for the student
         self.info: list[str] = []  # for the instructor log only
         self._drain = None
+        self._we_killed = False
         self.test_deadline = None
 
     # -- lifecycle
@@ -397,10 +398,12 @@ class StudentProcess:
                 why = "the grading run reached its time limit and the process running your notebook was stopped"
             else:
                 why = "the process running your notebook stopped answering and was stopped (an infinite loop?)"
-        elif rc is not None and rc < 0 and rc != -signal.SIGKILL:
+        elif rc is not None and rc < 0 and (rc != -signal.SIGKILL or not self._we_killed):
             why = f"the Python process running your notebook crashed (signal {_signal_name(rc)})"
             if rc == -signal.SIGXCPU:
                 why += " -- it used more than its CPU time limit"
+            elif rc == -signal.SIGKILL:
+                why += " -- killed by the system: out of memory?"
         elif rc is not None and rc >= 0:
             why = (f"your notebook ended the grading process (exit code {rc}) -- does it call os._exit() or "
                    "similar?")
@@ -418,6 +421,7 @@ class StudentProcess:
             # give a process that is exiting on its own a moment, so that its exit code is known
             with contextlib.suppress(subprocess.TimeoutExpired):
                 rc = self.proc.wait(timeout=wait)
+        self._we_killed = rc is None
         with contextlib.suppress(OSError):
             os.killpg(self.proc.pid, signal.SIGKILL)
         if rc is None:
