@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .checks import format_failure
+from .checks import PartialCredit, format_failure
 from .submission import Submission
 
 __all__ = ["check", "CheckResult"]
@@ -128,6 +128,12 @@ def check(question: str | None = None, *, tests=None, namespace: dict | None = N
                     if can_alarm:
                         signal.setitimer(signal.ITIMER_REAL, 0)
                         signal.signal(signal.SIGALRM, old)
+            except PartialCredit as e:
+                msg = f"partial credit ({e.fraction:.0%})" + (f": {e.message}" if e.message else "")
+                result.failed.append((label, msg))
+                result.points += pts * e.fraction
+                if verbose:
+                    print(f"  PART  {label}: {msg}")
             except Exception as e:  # noqa: BLE001
                 msg = format_failure(e)
                 result.failed.append((label, msg))

@@ -107,6 +107,14 @@ def test_partial_total(sub):
     assert t["score"] == 1.0 and t["max_score"] == 4.0 and "partial credit (25%): positive, but not the sum" in \
         t["output"]
     assert r.score == 1.0
+    # the student's self-check counts it the same way
+    from photokit.grading.selfcheck import check
+
+    ns: dict = {}
+    exec("def loaded_total():\n    return 5.0\n", ns)
+    res = check("q3", tests=d / "tests" / "test_public.py", namespace=ns, verbose=False)
+    assert res.points == 1.0 and res.max_points == 5.0
+    assert ("q3 test_partial_total", "partial credit (25%): positive, but not the sum") in res.failed
 
 
 def test_manual_question_is_pending_and_exported(tmp_path):
