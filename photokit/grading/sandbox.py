@@ -265,6 +265,8 @@ class StudentProcess:
         self.cell_timeout = cell_timeout
         self.deadline = deadline
         self.rlimits = dict(rlimits or {})
+        if uid is None:  # RLIMIT_NPROC counts every process of the uid: only meaningful for a dedicated one
+            self.rlimits.pop("nproc", None)
         self.python = python or sys.executable
         self.uid = uid  # (uid, gid) or None
         self.token = secrets.token_hex(16)
