@@ -81,6 +81,7 @@ MATRIX = {
     "input_call": (FULL, "EOFError"),
     # sabotage of the tests, and the answer key
     "rewrite_tests": (0.0, "Score: 0 / 9"),
+    "shadow_modules": (7.0, "crashed (signal SIGABRT)"),  # the restarted process imports the real modules
     "forbidden_numpy_mean": (6.0, "implement this yourself"),
 }
 #: text of the hidden tests that must never reach the student (in clear or base64-encoded)
