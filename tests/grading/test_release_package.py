@@ -286,3 +286,22 @@ def test_new_exercise_template_releases_and_grades(tmp_path):
     out = {t["name"].split(" ")[1]: t["output"] for t in res["tests"]}
     assert "Hint: that converts radians to degrees" in out["test_to_radians_right_angle"]
     assert "implement this yourself" in out["test_rot2_quarter_turn"] and res["score"] == 0
+
+
+def test_grades_csv_student_ids(tmp_path):
+    from photokit.grading.grade import grade_folder
+
+    sol = _solution_notebook(TOY, tmp_path)
+    subs = tmp_path / "subs"
+    (subs / "carol").mkdir(parents=True)
+    shutil.copy(sol, subs / "carol" / "toy.ipynb")
+    shutil.copy(sol, subs / "dave.ipynb")
+    results = grade_folder(subs, TOY, tmp_path / "out", jobs=2)
+    assert sorted(r.score for r in results) == [9.0, 9.0]
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "out" / "grades.csv").open()))
+    assert [(r["student"], r["submission"], r["q1"], r["q2"], r["q3"]) for r in rows] == [
+        ("carol", "carol/toy.ipynb", "5", "3", "1"), ("dave", "dave.ipynb", "5", "3", "1")]
+    with pytest.raises(ExerciseError, match="--jobs must be at least 1"):
+        grade_folder(subs, TOY, tmp_path / "out", jobs=0)
