@@ -404,6 +404,9 @@ def _grade_in_child(ex, cells, collect_tests, holder, deadline, python, user, no
                 status = "incomplete"
             if ready is not None:
                 problems += [str(p[1])[:1000] for p in ready.get("problems", [])][:50]
+                if isinstance(ready.get("output"), str) and ready["output"].strip():
+                    instructor.append("output of the notebook's cells (not shown to the student):\n" +
+                                      ready["output"][:4000])
                 for p in ready.get("setup", []):
                     instructor.append(f"forbidden function not installed: {p}")
                 verdicts.update(_run_tests(ex, cases, proc, deadline, instructor))

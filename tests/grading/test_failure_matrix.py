@@ -249,18 +249,27 @@ def test_leak_across_submissions_is_cleaned(tmp_path):
 
 
 def test_rewriting_the_tests_changes_nothing_for_the_next_submission(tmp_path):
-    ex = _private_toy(tmp_path)
-    os.chmod(tmp_path / "exercise", 0o755)  # even when the student can read the exercise folder
+    import tempfile
+
     from photokit.grading import checks
 
-    protected = [ex / "tests" / "test_hidden.py", ex / "tests" / "test_public.py", ex / "exercise.toml",
-                 Path(checks.__file__)]
-    before = [p.read_bytes() for p in protected]
-    r = grade(_notebook("rewrite_tests", tmp_path, tmp_path / "o1", ex_dir=ex), ex, tmp_path / "o1")
-    assert r.score == 0.0
-    if os.geteuid() == 0:  # the student's uid cannot write the grader's files
-        assert [p.read_bytes() for p in protected] == before
-        assert grade(_notebook("correct", tmp_path, tmp_path / "o2"), ex, tmp_path / "o2").score == FULL
+    # even when the student can reach and read the exercise folder (world-readable, as a checkout is)
+    public = Path(tempfile.mkdtemp(prefix="pk-readable-exercise-"))
+    try:
+        os.chmod(public, 0o755)
+        ex = public / "toy"
+        shutil.copytree(TOY, ex)
+        protected = [ex / "tests" / "test_hidden.py", ex / "tests" / "test_public.py", ex / "exercise.toml",
+                     Path(checks.__file__)]
+        before = [p.read_bytes() for p in protected]
+        r = grade(_notebook("rewrite_tests", tmp_path, tmp_path / "o1", ex_dir=ex), ex, tmp_path / "o1")
+        assert r.score == 0.0
+        if os.geteuid() == 0:  # the student's uid cannot write the grader's files
+            assert [p.read_bytes() for p in protected] == before
+            assert "Permission denied" in (tmp_path / "o1" / "instructor.log").read_text()  # it tried
+            assert grade(_notebook("correct", tmp_path, tmp_path / "o2"), ex, tmp_path / "o2").score == FULL
+    finally:
+        shutil.rmtree(public)
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="the uid drop needs root")
