@@ -45,7 +45,7 @@ def shipped(tmp_path_factory):
     """The toy zip, and a clean venv (world-readable, as a system Python is) set up by the zip's setup.sh."""
     tmp = tmp_path_factory.mktemp("gradescope")
     z = package(HERE / "toy", tmp / "toy.zip")
-    base = Path(tempfile.mkdtemp(prefix="photokit-gs-venv-"))
+    base = Path(tempfile.mkdtemp(prefix="pk-gradescope-venv-"))
     os.chmod(base, 0o755)
     venv = base / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, capture_output=True)
