@@ -8,6 +8,7 @@ Sub-commands:
 * ``photokit grade SUBMISSION --exercise EXERCISE --out DIR`` -- results.json and report.md
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
+* ``photokit new-exercise NAME`` -- a new exercise set from a template.
 * ``photokit adjust PROJECT.xml|EXPORT.txt|FOLDER|BAL [--report FILE] [--json OUT] [--ftol/--xtol/--gtol]`` --
   bundle adjustment of a DBAT project, a PhotoModeler export (``--control``), a DBAT-style folder or a BAL
   problem; ``--report`` writes DBAT's report; exit code 0 converged, 3 not converged, 2 bad input.
@@ -146,7 +147,7 @@ Distortion: model="forward" (x_obs = x + D(x)) or "correction" (x = x_obs - D(x_
 def _release(args) -> int:
     from .grading.exercise import release
 
-    print(release(args.exercise, args.out))
+    print(release(args.exercise, args.out, force=args.force))
     return 0
 
 
@@ -168,10 +169,18 @@ def _grade(args) -> int:
     return 0
 
 
+def _new_exercise(args) -> int:
+    from .grading.template import new_exercise
+
+    d = new_exercise(args.name, title=args.title)
+    print(f"exercise created in {d}: edit {d.name}.py and tests/, then `photokit release {d} --out DIR`")
+    return 0
+
+
 def _package(args) -> int:
     from .grading.package import package
 
-    print(f"autograder written to {package(args.exercise, args.out)}")
+    print(f"autograder written to {package(args.exercise, args.out, wheel=args.wheel)}")
     return 0
 
 
@@ -311,7 +320,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=lambda a: (print(_CONVENTIONS, end=""), 0)[1])
     r = sub.add_parser("release", help="build the student release of an exercise (leak-scanned)")
     r.add_argument("exercise", help="exercise folder (with exercise.toml)")
-    r.add_argument("--out", required=True, help="output folder (replaced)")
+    r.add_argument("--out", required=True, help="output folder: new, empty, or an earlier release of it")
+    r.add_argument("--force", action="store_true", help="write into a non-empty folder that is not an earlier "
+                                                          "release (files of the same names are overwritten, "
+                                                          "nothing is deleted)")
     r.set_defaults(func=_release)
     g = sub.add_parser("grade", help="grade a notebook (or every notebook in a folder): results.json, report.md")
     g.add_argument("submission", help="a submitted .ipynb, or a folder of them (writes grades.csv)")
@@ -370,9 +382,14 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--block-seed", type=int, help="seed of the simulated city and tie points (default 0)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=_cro_experiment)
+    n = sub.add_parser("new-exercise", help="create an exercise folder from a template that releases and grades")
+    n.add_argument("name", help="the folder to create (its name is the exercise id)")
+    n.add_argument("--title", help="the exercise's title (default: from the name)")
+    n.set_defaults(func=_new_exercise)
     k = sub.add_parser("package", help="build a Gradescope autograder zip")
     k.add_argument("exercise", help="exercise folder")
     k.add_argument("--out", required=True, help="zip file (or folder to put <id>_autograder.zip in)")
+    k.add_argument("--wheel", help="a photokit wheel to ship (default: built from this source tree)")
     k.set_defaults(func=_package)
     return parser
 

@@ -16,7 +16,9 @@ Markers (nbgrader's): ``### BEGIN SOLUTION`` / ``### END SOLUTION`` (replaced in
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
+import os
 import re
 import shutil
 import sys
@@ -50,11 +52,20 @@ class LeakError(ExerciseError):
 
 @dataclass(frozen=True)
 class Limits:
-    """Time limits in seconds: the whole grading run (hard, wall clock), one notebook cell, one test."""
+    """Limits of one grading: time in seconds (the whole run, hard and wall clock; one notebook cell;
+    one test), and the student process's memory (MB), file size (MB) and number of processes."""
 
     total: float = 60.0
     cell: float = 10.0
     test: float = 10.0
+    memory: float = 2048.0
+    fsize: float = 64.0
+    nproc: float = 64.0
+
+    def rlimits(self) -> dict:
+        """The resource limits of the student's process (bytes, seconds, counts)."""
+        return {"memory": int(self.memory * 2**20), "cpu": int(self.total + 5), "fsize": int(self.fsize * 2**20),
+                "nproc": int(self.nproc), "core": 0}
 
 
 @dataclass(frozen=True)
@@ -67,7 +78,9 @@ class Exercise:
     chapter: str = ""
     ship: tuple[str, ...] = ()
     limits: Limits = field(default_factory=Limits)
-    questions: dict = field(default_factory=dict)
+    questions: dict = field(default_factory=dict)  # id -> title
+    forbidden: dict = field(default_factory=dict)  # id -> tuple of "photokit.module.function"
+    manual: dict = field(default_factory=dict)  # id -> points of a question graded by hand
 
     @property
     def tests_dir(self) -> Path:
@@ -96,21 +109,109 @@ def load_exercise(path) -> Exercise:
         if not isinstance(meta.get(key), str) or not meta[key]:
             raise ExerciseError(f"{meta_path}: '{key}' (a non-empty string) is required")
     source = d / meta.get("source", f"{meta['id']}.py")
-    if not source.is_file():
+    if not source.is_file() and not (d / ".photokit-graded-only").is_file():
+        # (the Gradescope package carries no solutions: its exercise folder has this marker instead)
         raise ExerciseError(f"{meta_path}: the instructor source {source.name} does not exist")
     lim = meta.get("limits", {})
     try:
         limits = Limits(**{k: float(v) for k, v in lim.items()})
-    except TypeError as e:
-        raise ExerciseError(f"{meta_path}: [limits] accepts total, cell and test (seconds): {e}") from None
-    if min(limits.total, limits.cell, limits.test) <= 0:
-        raise ExerciseError(f"{meta_path}: time limits must be positive")
+    except (TypeError, ValueError) as e:
+        raise ExerciseError(f"{meta_path}: [limits] accepts total, cell and test (seconds), memory and fsize (MB) "
+                            f"and nproc, as numbers: {e}") from None
+    if min(limits.total, limits.cell, limits.test, limits.memory, limits.fsize, limits.nproc) <= 0:
+        raise ExerciseError(f"{meta_path}: limits must be positive")
+    questions, explicit, allowed, manual = {}, {}, {}, {}
+    for q, v in meta.get("questions", {}).items():
+        if isinstance(v, str):
+            questions[q] = v
+            continue
+        if not isinstance(v, dict) or not isinstance(v.get("title", ""), str):
+            raise ExerciseError(f"{meta_path}: question {q} is a title or a table with title, forbid, allow, "
+                                "type and points")
+        unknown = set(v) - {"title", "forbid", "allow", "type", "points"}
+        if unknown:
+            raise ExerciseError(f"{meta_path}: question {q}: unknown key(s) {sorted(unknown)}")
+        questions[q] = v.get("title", "")
+        for key, store in (("forbid", explicit), ("allow", allowed)):
+            names = v.get(key, [])
+            if not isinstance(names, list) or not all(isinstance(n, str) and n.count(".") >= 1 for n in names):
+                raise ExerciseError(f"{meta_path}: question {q}: {key} is a list of dotted names such as "
+                                    "\"photokit.dlt.dlt\"")
+            store[q] = names
+        if v.get("type", "auto") == "manual":
+            try:
+                manual[q] = float(v["points"])
+            except (KeyError, TypeError, ValueError):
+                raise ExerciseError(f"{meta_path}: manual question {q} needs points (a number)") from None
+        elif v.get("type", "auto") != "auto":
+            raise ExerciseError(f"{meta_path}: question {q}: type is \"auto\" or \"manual\"")
     ex = Exercise(dir=d, id=meta["id"], title=meta["title"], source=source,
                   notebook_name=meta.get("notebook", f"{meta['id']}.ipynb"), chapter=meta.get("chapter", ""),
-                  ship=tuple(meta.get("ship", [])), limits=limits, questions=dict(meta.get("questions", {})))
+                  ship=tuple(meta.get("ship", [])), limits=limits, questions=questions, manual=manual)
     if not ex.public_tests.is_file():
         raise ExerciseError(f"{d}: tests/test_public.py is missing (the self-check needs it)")
+    forbidden = default_forbidden(ex)
+    for q in set(forbidden) | set(explicit):
+        names = (set(forbidden.get(q, ())) | set(explicit.get(q, ()))) - set(allowed.get(q, ()))
+        forbidden[q] = tuple(sorted(names))
+    object.__setattr__(ex, "forbidden", {q: v for q, v in forbidden.items() if v})
     return ex
+
+
+#: photokit modules whose public functions a question may not call when it asks for a function of the same name
+REFERENCE_MODULES = ("rotation", "camera", "collinearity", "dlt", "resection", "twoview", "triangulation",
+                     "similarity", "lsq", "rig")
+_ALL_CACHE: dict = {}
+
+
+def _module_all(mod: str) -> set[str]:
+    """``__all__`` of ``photokit.<mod>``, read from its source (no import: grading stays fast)."""
+    import ast
+
+    if mod not in _ALL_CACHE:
+        path = Path(__file__).resolve().parent.parent / f"{mod}.py"
+        names: set[str] = set()
+        if path.is_file():
+            for node in ast.parse(path.read_text(encoding="utf-8")).body:
+                if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in node.targets):
+                    try:
+                        names = set(ast.literal_eval(node.value))
+                    except ValueError:
+                        pass
+        _ALL_CACHE[mod] = names
+    return _ALL_CACHE[mod]
+
+
+def student_names(ex: Exercise) -> dict:
+    """question -> the names the tests of that question read from the notebook (``sub.NAME``)."""
+    import ast
+
+    out: dict = {}
+    for path in (ex.public_tests, ex.hidden_tests):
+        if not path.is_file():
+            continue
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            q = "other"
+            for dec in node.decorator_list:
+                if isinstance(dec, ast.Call) and getattr(dec.func, "attr", "") == "question" and dec.args:
+                    with contextlib.suppress(ValueError):
+                        q = str(ast.literal_eval(dec.args[0]))
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Attribute) and isinstance(sub.value, ast.Name) and sub.value.id == "sub":
+                    out.setdefault(q, set()).add(sub.attr)
+    return out
+
+
+def default_forbidden(ex: Exercise) -> dict:
+    """By default a question may not call the photokit function of the same name as the one it asks for."""
+    out = {}
+    for q, names in student_names(ex).items():
+        hits = {f"photokit.{m}.{n}" for m in REFERENCE_MODULES for n in names if n in _module_all(m)}
+        if hits:
+            out[q] = tuple(sorted(hits))
+    return out
 
 
 def _logical_lines(text: str) -> list[str]:
@@ -184,6 +285,8 @@ def student_notebook(ex: Exercise):
     import jupytext
     import nbformat
 
+    if not ex.source.is_file():
+        raise ExerciseError(f"{ex.dir}: the instructor source {ex.source.name} is not here (a grading-only copy?)")
     nb = jupytext.read(ex.source)
     cells, secrets = [], []
     for i, cell in enumerate(nb.cells, start=1):
@@ -272,33 +375,133 @@ def leak_scan(ex: Exercise, files, secrets: str) -> list[str]:
     return leaks
 
 
-def release(path, out) -> ReleaseResult:
+#: written into every release folder: the files that release wrote (and may replace next time)
+RELEASE_MARKER = ".photokit-release.json"
+
+
+def _previous_release(out: Path) -> list[str] | None:
+    """The files an earlier release wrote into ``out`` (from its marker), or None if it has no valid marker."""
+    import json
+
+    try:
+        meta = json.loads((out / RELEASE_MARKER).read_text(encoding="utf-8"))
+        files = meta["files"]
+        if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+            return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return files
+
+
+def release(path, out, *, force: bool = False) -> ReleaseResult:
     """Build the student release of an exercise into ``out`` and leak-scan it.
 
-    Writes ``out/<notebook>``, ``out/tests/test_public.py`` and the allow-listed files; raises
-    :class:`LeakError` (and removes the output) if anything instructor-only would be released.
+    Writes ``out/<notebook>``, ``out/tests/test_public.py``, the allow-listed files and a marker file
+    (:data:`RELEASE_MARKER`) listing them.  It never deletes what it did not write: a non-empty ``out``
+    is refused unless it holds the marker of an earlier release (whose files, and only those, are
+    replaced) or ``force`` is given (files of the same names are overwritten, nothing else is touched).
+    The release is built and leak-scanned in a temporary folder first, so a :class:`LeakError` leaves
+    ``out`` as it was.
     """
+    import json
+    import tempfile
+
     import nbformat
 
     ex = load_exercise(path)
     out = Path(out).resolve()
     if out == ex.dir or out in ex.dir.parents:
         raise ExerciseError(f"--out {out} would overwrite the exercise source folder; choose another folder")
+    if out.exists() and not out.is_dir():
+        raise ExerciseError(f"--out {out} is a file, not a folder")
+    previous = None
+    if out.is_dir() and any(out.iterdir()):
+        previous = _previous_release(out)
+        if previous is None and not force:
+            raise ExerciseError(f"--out {out} is not empty and holds no earlier release ({RELEASE_MARKER}); "
+                                "release into a new or empty folder, or pass --force to write into it anyway "
+                                "(nothing already there is deleted)")
     nb, secrets = student_notebook(ex)
-    if out.exists():
-        shutil.rmtree(out)
-    (out / "tests").mkdir(parents=True)
-    written = [out / ex.notebook_name]
-    nbformat.write(nb, written[0])
-    shutil.copy2(ex.public_tests, out / "tests" / "test_public.py")
-    written.append(out / "tests" / "test_public.py")
-    for p in _shipped_files(ex):
-        dest = out / p.relative_to(ex.dir)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(p, dest)
-        written.append(dest)
-    leaks = leak_scan(ex, written, secrets)
-    if leaks:
-        shutil.rmtree(out)
-        raise LeakError("the release was not written, it would leak:\n  " + "\n  ".join(leaks))
-    return ReleaseResult(out=out, files=tuple(written))
+    _points_in_headings(nb, ex)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".photokit-release-", dir=out.parent))
+    try:
+        (stage / "tests").mkdir()
+        written = [stage / ex.notebook_name]
+        nbformat.write(nb, written[0])
+        shutil.copy2(ex.public_tests, stage / "tests" / "test_public.py")
+        written.append(stage / "tests" / "test_public.py")
+        for p in _shipped_files(ex):
+            dest = stage / p.relative_to(ex.dir)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(p, dest)
+            written.append(dest)
+        leaks = leak_scan(ex, written, secrets)
+        if leaks:
+            raise LeakError("the release was not written, it would leak:\n  " + "\n  ".join(leaks))
+        rels = [f.relative_to(stage).as_posix() for f in written]
+        out.mkdir(parents=True, exist_ok=True)
+        for rel in previous or ():
+            old = (out / rel).resolve()
+            if old.is_file() and out in old.parents and rel not in rels:
+                old.unlink()  # a file the earlier release wrote and this one does not
+        for rel in rels:
+            dest = out / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / rel, dest)
+        (out / RELEASE_MARKER).write_text(json.dumps({"exercise": ex.id, "files": rels}, indent=1) + "\n",
+                                          encoding="utf-8")
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return ReleaseResult(out=out, files=tuple(out / r for r in rels))
+
+
+def question_points(ex: Exercise) -> dict:
+    """question -> total points of its tests (public and hidden, read from the test files) and manual points."""
+    import ast
+
+    pts: dict = {}
+    for path in (ex.public_tests, ex.hidden_tests):
+        if not path.is_file():
+            continue
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if not (isinstance(node, ast.FunctionDef) and node.name.startswith("test")):
+                continue
+            q, p, n = "other", 1.0, 1
+            for dec in node.decorator_list:
+                if not (isinstance(dec, ast.Call) and isinstance(dec.func, ast.Attribute) and dec.args):
+                    continue
+                try:
+                    val = ast.literal_eval(dec.args[0]) if dec.func.attr != "parametrize" else None
+                except ValueError:
+                    continue
+                if dec.func.attr == "question":
+                    q = str(val)
+                elif dec.func.attr == "points":
+                    p = float(val)
+                elif dec.func.attr == "parametrize" and len(dec.args) > 1:
+                    with contextlib.suppress(ValueError, TypeError):
+                        n *= len(ast.literal_eval(dec.args[1]))
+            pts[q] = pts.get(q, 0.0) + p * n
+    for q, p in ex.manual.items():
+        pts[q] = pts.get(q, 0.0) + p
+    return pts
+
+
+_HEADING = re.compile(r"^(#{1,6}\s*(q\d+)\b[^\n]*?)(\s*\((?:\d+(?:\.\d+)?)\s*points?\))?\s*$", re.M)
+
+
+def _points_in_headings(nb, ex: Exercise) -> None:
+    """Write each question's graded total into its notebook heading: ``## q1 — Title (3 points)``."""
+    pts = question_points(ex)
+
+    def fix(m):
+        q = m.group(2)
+        if q not in pts:
+            return m.group(0)
+        n = pts[q]
+        return f"{m.group(1)} ({n:g} point{'' if n == 1 else 's'})"
+
+    for c in nb.cells:
+        if c.cell_type == "markdown":
+            c.source = _HEADING.sub(fix, c.source)

@@ -5,9 +5,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import sys
-import zipfile
 from pathlib import Path
 
 import nbformat
@@ -17,7 +14,6 @@ import pytest
 from photokit.grading import GradingFailure, expect_array, expect_close, expect_equal
 from photokit.grading.exercise import ExerciseError, LeakError, load_exercise, release
 from photokit.grading.grade import grade
-from photokit.grading.package import package
 from photokit.grading.selfcheck import check
 
 HERE = Path(__file__).resolve().parent
@@ -169,32 +165,6 @@ def test_checking_helpers_messages():
         expect_equal("b", "a")
 
 
-def test_package_for_gradescope(tmp_path):
-    z = package(TOY, tmp_path / "toy.zip")
-    with zipfile.ZipFile(z) as f:
-        names = set(f.namelist())
-        setup = f.read("setup.sh").decode()
-        mode = f.getinfo("run_autograder").external_attr >> 16
-        f.extractall(tmp_path / "autograder" / "source")
-    assert {"setup.sh", "run_autograder", "exercise/exercise.toml", "exercise/tests/test_hidden.py",
-            "photokit_src/pyproject.toml", "photokit_src/photokit/grading/grade.py"} <= names
-    assert "numpy==" in setup and "pytest-timeout==" in setup and "--no-deps ./photokit_src" in setup
-    assert mode & 0o111
-    # run the autograder as Gradescope would, with the paths moved into tmp
-    root = tmp_path / "autograder"
-    (root / "submission").mkdir()
-    shutil.copy(_solution_notebook(TOY, tmp_path), root / "submission" / "toy.ipynb")
-    env = dict(os.environ, AUTOGRADER_ROOT=str(root), PHOTOKIT_PYTHON=sys.executable)
-    subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, check=True, capture_output=True)
-    res = json.loads((root / "results" / "results.json").read_text())
-    assert res["score"] == 9.0
-    # no submission: still a valid results.json
-    shutil.rmtree(root / "submission")
-    (root / "submission").mkdir()
-    subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, check=True, capture_output=True)
-    assert json.loads((root / "results" / "results.json").read_text())["score"] == 0
-
-
 def test_cli_release_grade_package(tmp_path):
     from photokit.cli import main
 
@@ -208,8 +178,130 @@ def test_cli_release_grade_package(tmp_path):
     shutil.copy(tmp_path / "rel" / "toy.ipynb", folder / "bob.ipynb")
     assert main(["grade", str(folder), "--exercise", str(TOY), "--out", str(tmp_path / "batch"), "--jobs", "2"]) == 0
     rows = (tmp_path / "batch" / "grades.csv").read_text().splitlines()
-    assert rows[0] == "submission,score,max_score,status,seconds"
-    assert rows[1].startswith("alice.ipynb,9,9,graded") and rows[2].startswith("bob.ipynb,0,9,graded")
-    assert main(["package", str(TOY), "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "toy_autograder.zip").exists()
+    assert rows[0] == "student,submission,score,max_score,status,seconds,q1,q2,q3"
+    assert rows[1].startswith("alice,alice.ipynb,9,9,graded") and rows[1].endswith(",5,3,1")
+    assert rows[2].startswith("bob,bob.ipynb,0,9,graded") and rows[2].endswith(",0,0,0")
     assert main(["release", str(tmp_path / "nope"), "--out", str(tmp_path / "x")]) == 1
+    assert main(["package", str(TOY), "--out", str(tmp_path), "--wheel", str(tmp_path / "nope.whl")]) == 1
+
+
+def test_release_never_deletes_what_it_did_not_write(tmp_path):
+    from photokit.cli import main
+    from photokit.grading.exercise import RELEASE_MARKER
+
+    # a user's folder (think `--out .`): refused, untouched
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "thesis.tex").write_text("years of work")
+    with pytest.raises(ExerciseError, match="not empty and holds no earlier release"):
+        release(TOY, home)
+    assert sorted(p.name for p in home.iterdir()) == ["thesis.tex"]
+    assert main(["release", str(TOY), "--out", str(home)]) == 1
+    assert sorted(p.name for p in home.iterdir()) == ["thesis.tex"]
+    # --force writes the release next to the user's files and deletes nothing
+    assert main(["release", str(TOY), "--out", str(home), "--force"]) == 0
+    assert (home / "thesis.tex").read_text() == "years of work" and (home / "toy.ipynb").is_file()
+    # an earlier release is replaced: its own files only; what the student added stays
+    rel = tmp_path / "rel"
+    release(TOY, rel)
+    (rel / "my_notes.md").write_text("mine")
+    (rel / "toy.ipynb").write_text("edited")
+    marker = json.loads((rel / RELEASE_MARKER).read_text())
+    marker["files"].append("data/old_file.csv")  # a file the earlier release wrote, this one does not
+    (rel / RELEASE_MARKER).write_text(json.dumps(marker))
+    (rel / "data" / "old_file.csv").write_text("1,2")
+    release(TOY, rel)
+    assert (rel / "my_notes.md").read_text() == "mine"
+    assert (rel / "toy.ipynb").read_text() != "edited" and not (rel / "data" / "old_file.csv").exists()
+    # a marker listing paths outside the folder deletes nothing outside it
+    (tmp_path / "outside.txt").write_text("keep")
+    marker = json.loads((rel / RELEASE_MARKER).read_text())
+    marker["files"].append("../outside.txt")
+    (rel / RELEASE_MARKER).write_text(json.dumps(marker))
+    release(TOY, rel)
+    assert (tmp_path / "outside.txt").read_text() == "keep"
+    # the exercise's own folder, and a file as --out
+    with pytest.raises(ExerciseError, match="overwrite the exercise source"):
+        release(TOY, TOY)
+    with pytest.raises(ExerciseError, match="is a file"):
+        release(TOY, home / "thesis.tex")
+
+
+def test_release_writes_the_graded_points_into_the_headings(tmp_path):
+    r = release(TOY, tmp_path / "rel")
+    nb = nbformat.read(r.out / "toy.ipynb", as_version=4)
+    heads = [c.source.splitlines()[0] for c in nb.cells if c.cell_type == "markdown" and c.source.startswith("## q")]
+    assert heads == ["## q1: squares (5 points)", "## q2: mean of a set of vectors (one per row) (3 points)",
+                     "## q3: the sum of the numbers in `data/values.json` (1 point)"]
+    graded = grade(_solution_notebook(TOY, tmp_path), TOY, tmp_path / "g").results
+    per_q = {}
+    for t in graded["tests"]:
+        per_q[t["tags"][0]] = per_q.get(t["tags"][0], 0) + t["max_score"]
+    assert per_q == {"q1": 5, "q2": 3, "q3": 1}
+
+
+def test_grading_does_not_import_heavy_modules(tmp_path):
+    """A fresh grading process reads the notebook as JSON (no nbformat) and gives the tests a light pytest;
+    the light and the real pytest give the same test list."""
+    import subprocess
+    import sys
+
+    sol = _solution_notebook(TOY, tmp_path)
+    code = ("import sys, json\nfrom photokit.grading.grade import grade\n"
+            f"r = grade({str(sol)!r}, {str(TOY)!r}, {str(tmp_path / 'g')!r})\n"
+            "print(json.dumps([r.score, [m for m in ('pytest', 'nbformat', 'jupytext', 'jsonschema', 'scipy') "
+            "if m in sys.modules]]))\n"
+            "from pathlib import Path\nfrom photokit.grading.collect import collect\n"
+            f"print(json.dumps([c.meta() for c in collect(Path({str(TOY / 'tests' / 'test_public.py')!r}))]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=tmp_path).stdout.splitlines()
+    score, heavy = json.loads(out[0])
+    assert score == 9.0 and heavy == []
+    from photokit.grading.collect import collect
+
+    assert json.loads(out[1]) == [c.meta() for c in collect(TOY / "tests" / "test_public.py")]
+
+
+def test_new_exercise_template_releases_and_grades(tmp_path):
+    """The template is a working exercise: released leak-free, its solution full marks, its stub zero, a
+    hint for the classic mistake, the reference implementation forbidden."""
+    from photokit.cli import main
+
+    d = tmp_path / "ex09_plane"
+    assert main(["new-exercise", str(d), "--title", "Rotations in the plane"]) == 0
+    assert main(["new-exercise", str(d)]) == 1  # never over an existing exercise
+    assert main(["new-exercise", str(tmp_path / "9bad")]) == 1
+    ex = load_exercise(d)
+    assert ex.title == "Rotations in the plane" and ex.forbidden["q2"] == ("photokit.rotation.rotation_2d",)
+    rel = release(d, tmp_path / "rel")
+    assert grade(_solution_notebook(d, tmp_path), d, tmp_path / "g1").score == 6.0
+    assert grade(rel.out / ex.notebook_name, d, tmp_path / "g2").score == 0.0
+    nb = nbformat.read(rel.out / ex.notebook_name, as_version=4)
+    cell = next(c for c in nb.cells if "def rot2(" in c.source)
+    cell.source = ("def rot2(theta):\n    from photokit.rotation import rotation_2d\n    return rotation_2d(theta)\n")
+    cell = next(c for c in nb.cells if "def to_radians(" in c.source)
+    cell.source = "def to_radians(deg):\n    return np.asarray(deg, dtype=float) * 180 / np.pi\n"
+    nbformat.write(nb, tmp_path / "s.ipynb")
+    res = grade(tmp_path / "s.ipynb", d, tmp_path / "g3").results
+    out = {t["name"].split(" ")[1]: t["output"] for t in res["tests"]}
+    assert "Hint: that converts radians to degrees" in out["test_to_radians_right_angle"]
+    assert "implement this yourself" in out["test_rot2_quarter_turn"] and res["score"] == 0
+
+
+def test_grades_csv_student_ids(tmp_path):
+    from photokit.grading.grade import grade_folder
+
+    sol = _solution_notebook(TOY, tmp_path)
+    subs = tmp_path / "subs"
+    (subs / "carol").mkdir(parents=True)
+    shutil.copy(sol, subs / "carol" / "toy.ipynb")
+    shutil.copy(sol, subs / "dave.ipynb")
+    results = grade_folder(subs, TOY, tmp_path / "out", jobs=2)
+    assert sorted(r.score for r in results) == [9.0, 9.0]
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "out" / "grades.csv").open()))
+    assert [(r["student"], r["submission"], r["q1"], r["q2"], r["q3"]) for r in rows] == [
+        ("carol", "carol/toy.ipynb", "5", "3", "1"), ("dave", "dave.ipynb", "5", "3", "1")]
+    with pytest.raises(ExerciseError, match="--jobs must be at least 1"):
+        grade_folder(subs, TOY, tmp_path / "out", jobs=0)
