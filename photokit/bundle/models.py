@@ -34,6 +34,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from .._validate import row_index
 from ..errors import ShapeError
 from ..rotation import euler_jacobian, euler_to_matrix, opk_jacobian, opk_to_matrix, rotvec_to_matrix
 
@@ -130,23 +131,10 @@ def _table(params, n_params, what="params"):
     return a
 
 
-def _index(index, n_rows, what="index"):
-    """``index`` as int64 (default ``arange(n_rows)``), checked against ``n_rows``."""
-    if index is None:
-        return np.arange(n_rows)
-    i = np.asarray(index)
-    if i.ndim != 1 or (i.size and not np.issubdtype(i.dtype, np.integer)):
-        raise ShapeError(f"{what} must be a 1-D array of integer row indices, got shape {i.shape}, dtype {i.dtype}.")
-    i = i.astype(np.int64)
-    if i.size and (i.min() < 0 or i.max() >= n_rows):
-        raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
-    return i
-
-
 def _rows_of(params, n_params, index):
     """The image rows ``params[index]`` (every row by default), validated."""
     t = _table(params, n_params)
-    return t[_index(index, len(t))]
+    return t[row_index(index, len(t))]
 
 
 def _right_jacobian(w):
@@ -279,28 +267,30 @@ class BALModel:
         else:
             R, rows = Rt[index], table[index]
         t, f, k1, k2 = rows[:, 3:6], rows[:, 6], rows[:, 7], rows[:, 8]
-        P = (R @ X[:, :, None])[:, :, 0] + t
-        z = P[:, 2]
-        p = -P[:, :2] / z[:, None]
-        q = np.sum(p * p, axis=1)
+        P = np.einsum("nij,nj->ni", R, X) + t
+        iz = 1.0 / P[:, 2]
+        p = -P[:, :2] * iz[:, None]
+        q = p[:, 0] ** 2 + p[:, 1] ** 2
         r = 1.0 + k1 * q + k2 * q * q
         uv = (f * r)[:, None] * p
         if not jacobians:
             return uv, None, None
         n = len(X)
-        drdq = k1 + 2 * k2 * q
-        # d uv / d p = f (r I + 2 drdq p p')
-        Dp = f[:, None, None] * (r[:, None, None] * np.eye(2) + 2 * drdq[:, None, None] * p[:, :, None] * p[:, None, :])
-        dpdP = np.zeros((n, 2, 3))
-        dpdP[:, 0, 0] = -1.0 / z
-        dpdP[:, 1, 1] = -1.0 / z
-        dpdP[:, 0, 2] = P[:, 0] / z**2
-        dpdP[:, 1, 2] = P[:, 1] / z**2
-        DP = Dp @ dpdP  # (n, 2, 3)
+        # d uv / d p = f (r I + 2 r'(q) p p'), written out (2x2 symmetric)
+        a = 2.0 * f * (k1 + 2.0 * k2 * q)
+        fr = f * r
+        D00, D11, D01 = fr + a * p[:, 0] ** 2, fr + a * p[:, 1] ** 2, a * p[:, 0] * p[:, 1]
+        # DP = d uv / d P = (d uv / d p) (d p / d P), d p / d P = -(1/z) [[1, 0, p0], [0, 1, p1]]
+        DP = np.empty((n, 2, 3))
+        DP[:, 0, 0], DP[:, 0, 1], DP[:, 1, 1] = -D00 * iz, -D01 * iz, -D11 * iz
+        DP[:, 1, 0] = DP[:, 0, 1]
+        DP[:, 0, 2] = -(D00 * p[:, 0] + D01 * p[:, 1]) * iz
+        DP[:, 1, 2] = -(D01 * p[:, 0] + D11 * p[:, 1]) * iz
         JX = DP @ R
         Jr = _right_jacobian(table[:, 0:3])
         Jc = np.empty((n, 2, 9))
-        Jc[:, :, 0:3] = -(JX @ _skew(X)) @ (Jr if index is None else Jr[index])  # DP d(RX)/dw = -DP R [X]x J_r
+        # DP d(RX)/dw = -DP R [X]x J_r; the rows a' [X]x of JX [X]x are the cross products a x X
+        Jc[:, :, 0:3] = -(np.cross(JX, X[:, None, :]) @ (Jr if index is None else Jr[index]))
         Jc[:, :, 3:6] = DP
         Jc[:, :, 6] = r[:, None] * p
         Jc[:, :, 7] = (f * q)[:, None] * p
@@ -637,26 +627,5 @@ class SelfCalibrationModel:
         Jc[:, :, 11:16] = B @ Cd
         return uv, Jc, BG @ JXi
 
-    def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:
-        """Projection centres: the ``X0`` columns of the image rows (the interior does not move them).
-
-        Parameters
-        ----------
-        params : (n_images, 6) array_like
-            Image rows.
-        shared : ignored
-            Interior rows do not change the centre.
-        index : (n,) int array_like, optional
-            The image of each requested centre (default: every image).
-        shared_index : ignored
-
-        Returns
-        -------
-        (n, 3) ndarray
-
-        Raises
-        ------
-        ShapeError
-            If ``params`` is not ``(n, 6)`` or ``index`` refers to a missing image.
-        """
-        return _rows_of(params, self.n_params, index)[:, 3:6].copy()
+    # the X0 columns of the image rows, as for CollinearityModel: interior rows do not move the centre
+    centres = CollinearityModel.centres

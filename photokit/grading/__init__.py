@@ -8,15 +8,17 @@ Knows nothing about photogrammetry.  The instructor workflow::
 
 and, inside the student's notebook, ``from photokit.grading import check; check("q1")``.
 
-Tests use the markers ``@pytest.mark.question("q1")``, ``@pytest.mark.points(2)``,
+A test may give part of its points with ``raise PartialCredit(0.5, "why")``, and ``expect_close(...,
+hints=[(what_the_mistake_gives, "hint"), ...])`` shows an instructor-written hint when the answer
+matches a classic mistake.  Tests use the markers ``@pytest.mark.question("q1")``, ``@pytest.mark.points(2)``,
 ``@pytest.mark.visibility("after_due_date")`` and ``@pytest.mark.timeout(5)`` and take the
 student's names through the ``sub`` fixture, with the helpers below for messages that help.
 """
 
-from .checks import GradingFailure, expect_array, expect_close, expect_equal, format_failure
+from .checks import GradingFailure, PartialCredit, expect_array, expect_close, expect_equal, format_failure
 
-__all__ = ["GradingFailure", "expect_array", "expect_close", "expect_equal", "format_failure", "check", "release",
-           "grade", "grade_folder", "package", "load_exercise"]
+__all__ = ["GradingFailure", "PartialCredit", "expect_array", "expect_close", "expect_equal", "format_failure",
+           "check", "release", "grade", "grade_folder", "package", "load_exercise"]
 
 
 def check(question=None, **kw):
@@ -29,11 +31,12 @@ def check(question=None, **kw):
     return _check(question, **kw)
 
 
-def release(path, out):
-    """Build the student release of the exercise folder ``path`` into ``out`` (leak-scanned)."""
+def release(path, out, *, force: bool = False):
+    """Build the student release of the exercise folder ``path`` into ``out`` (leak-scanned; never deletes
+    what it did not write: see :func:`photokit.grading.exercise.release`)."""
     from .exercise import release as _release
 
-    return _release(path, out)
+    return _release(path, out, force=force)
 
 
 def grade(submission, exercise, out, **kw):
@@ -50,11 +53,11 @@ def grade_folder(folder, exercise, out, **kw):
     return _gf(folder, exercise, out, **kw)
 
 
-def package(exercise, out):
-    """Write a Gradescope autograder zip for an exercise."""
+def package(exercise, out, *, wheel=None):
+    """Write a Gradescope autograder zip for an exercise (with a photokit wheel; see :mod:`.package`)."""
     from .package import package as _package
 
-    return _package(exercise, out)
+    return _package(exercise, out, wheel=wheel)
 
 
 def load_exercise(path):
