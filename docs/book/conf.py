@@ -23,7 +23,19 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 os.environ.pop("MPLBACKEND", None)  # the kernels draw with the inline backend
 
+import importlib.util  # noqa: E402
+
 import photokit  # noqa: E402
+
+# autosummary writes one page per module into api/generated/ and never removes one: drop the pages of
+# modules that no longer exist, or an incremental build fails on a stale page
+for _page in (HERE / "api" / "generated").glob("*.rst"):
+    try:
+        _exists = importlib.util.find_spec(_page.stem) is not None
+    except (ImportError, ValueError):
+        _exists = False
+    if not _exists:
+        _page.unlink()
 
 project = "photokit: analytical photogrammetry in Python"
 author = "photokit developers"
