@@ -127,6 +127,24 @@ def _decoded(text: str) -> str:
     return "\n".join(out)
 
 
+def _parent(pid: int) -> int:
+    with contextlib.suppress(OSError, ValueError, IndexError), open(f"/proc/{pid}/stat", "rb") as f:
+        return int(f.read().rsplit(b")", 1)[1].split()[1])
+    return 0
+
+
+def _graded_by_another_run(pid: int) -> bool:
+    """A child of another live test run (a second test suite on the same machine grading at the same
+    time): its parent is a live pytest process that is not this one.  A survivor of *this* run has
+    been re-parented (to init or a subreaper)."""
+    ppid = _parent(pid)
+    if ppid in (0, 1, os.getpid()):
+        return False
+    with contextlib.suppress(OSError), open(f"/proc/{ppid}/cmdline", "rb") as f:
+        return b"pytest" in f.read()
+    return False
+
+
 def _survivors() -> list[str]:
     """Processes of the grading uids, or carrying a grading token, still alive."""
     from photokit.grading.sandbox import UID_POOL, _procs, _uids_of
@@ -134,6 +152,8 @@ def _survivors() -> list[str]:
     base, count = UID_POOL
     left = []
     for pid in _procs():
+        if _graded_by_another_run(pid):
+            continue
         uids = _uids_of(pid)
         token = False
         with contextlib.suppress(OSError), open(f"/proc/{pid}/environ", "rb") as f:
