@@ -11,6 +11,13 @@ the object points initialised by intersecting the rays of the perturbed poses.
 
 Everything is deterministic for a given :class:`CROConfig` and seed.  Occlusion by buildings is
 not modelled (a point is visible if it projects inside the image, in front of the camera).
+
+The simulator scales: instead of projecting every candidate point into every image, a grid over the
+ground (:class:`_FootprintIndex`) gives each image the points inside its footprint's bounding box,
+and only those are projected (a block of 5,000 images and 100,000 tie points, 2.5 million image
+points, is generated in about ten seconds).  The choice of the tie points and the arithmetic of the
+projections are those of the all-pairs version it replaced: the same configuration and seed give the
+same block, bit for bit (``tests/test_simulate.py``).
 """
 
 from __future__ import annotations
@@ -105,17 +112,103 @@ def _maltese_cross(cfg: CROConfig) -> Rig:
                height=np.full(k, float(cfg.height_px)), names=("nadir", "forward", "backward", "left", "right"))
 
 
-def _project_all(rig: Rig, g_mu, cams, X):
-    """Pixel coordinates (n_img, n_pt, 2) and visibility (n_img, n_pt) of all points in all images."""
-    R, t = pose_matrix(g_mu)
-    P = np.einsum("nij,pj->npi", R, X) + t[:, None, :]
-    z = P[:, :, 2]
+def _project(R, t, f, c, X):
+    """Pixel coordinates (n, 2) and camera depths (n,) of the points ``X`` (n, 3) in one image."""
+    P = np.einsum("nij,pj->npi", R[None], X)[0] + t  # the same arithmetic for one image or many
+    z = P[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = rig.f[cams][:, None, None] * P[:, :, :2] / z[:, :, None]
-    uv = uv + np.stack([rig.cx[cams], rig.cy[cams]], axis=1)[:, None, :]
-    vis = (z > 0) & (uv[:, :, 0] >= 0) & (uv[:, :, 0] < rig.width[cams][:, None]) & (uv[:, :, 1] >= 0) & (
-        uv[:, :, 1] < rig.height[cams][:, None])
-    return uv, vis
+        uv = f * P[:, :2] / z[:, None]
+    return uv + c, z
+
+
+class _FootprintIndex:
+    """Which of a set of ground points an image can see, without projecting every point into every
+    image: the points are bucketed on a grid over the ground (cells of about half a footprint), and
+    each image's footprint -- the bounding box in X, Y of its four corner rays cut at the lowest and
+    highest point -- selects the cells it covers; only the points in those cells are projected.  An
+    image whose corner rays do not all come down to the lowest point from above the highest one (a
+    near-horizontal view) is tested against every point."""
+
+    def __init__(self, X, cell: float):
+        self.X = X
+        self.cell = float(cell)
+        self.zmin, self.zmax = float(X[:, 2].min()), float(X[:, 2].max())
+        self.x0, self.y0 = float(X[:, 0].min()), float(X[:, 1].min())
+        ix = np.floor((X[:, 0] - self.x0) / self.cell).astype(np.int64)
+        iy = np.floor((X[:, 1] - self.y0) / self.cell).astype(np.int64)
+        self.nx, self.ny = int(ix.max()) + 1, int(iy.max()) + 1
+        key = ix * self.ny + iy
+        self.order = np.argsort(key, kind="stable")
+        self.starts = np.searchsorted(key[self.order], np.arange(self.nx * self.ny + 1))
+
+    def candidates(self, R, C, f, c, w, h):
+        """Indices (ascending) of the points inside the footprint box of one image."""
+        uv = np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
+        d = np.column_stack([(uv - c) / f, np.ones(4)]) @ R  # corner rays in the object frame (R' x)
+        if not (np.all(d[:, 2] < 0) and C[2] > self.zmax):
+            return np.arange(len(self.X))
+        s = (np.array([self.zmin, self.zmax])[:, None] - C[2]) / d[:, 2][None, :]  # (2, 4)
+        xy = C[:2] + s[..., None] * d[:, :2][None]  # (2, 4, 2)
+        pad = 1e-6 * (abs(C[0]) + abs(C[1]) + C[2]) + 1e-3  # a margin: the exact test decides
+        lo = np.floor((xy.reshape(-1, 2).min(axis=0) - pad - (self.x0, self.y0)) / self.cell).astype(np.int64)
+        hi = np.floor((xy.reshape(-1, 2).max(axis=0) + pad - (self.x0, self.y0)) / self.cell).astype(np.int64)
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, (self.nx - 1, self.ny - 1))
+        if np.any(hi < lo):
+            return np.zeros(0, np.int64)
+        rows = [self.order[self.starts[i * self.ny + lo[1]]:self.starts[i * self.ny + hi[1] + 1]]
+                for i in range(lo[0], hi[0] + 1)]
+        return np.sort(np.concatenate(rows))
+
+
+def _visible_pairs(rig: Rig, g_mu, cams, X, cell: float):
+    """The visible (image, point) pairs of the points ``X`` in all images, image-major with the points
+    ascending in each image, and their pixel coordinates: ``(img, pt, uv)``.  A point is visible if it
+    projects inside the image, in front of the camera (occlusion is not modelled)."""
+    R, t = pose_matrix(g_mu)
+    C = centres(g_mu)
+    index = _FootprintIndex(X, cell)
+    imgs, pts, uvs = [], [], []
+    for i in range(len(g_mu)):
+        cam = cams[i]
+        fc, cc = rig.f[cam], np.array([rig.cx[cam], rig.cy[cam]])
+        j = index.candidates(R[i], C[i], fc, cc, rig.width[cam], rig.height[cam])
+        uv, z = _project(R[i], t[i], fc, cc, X[j])
+        vis = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < rig.width[cam]) & (uv[:, 1] >= 0) & (uv[:, 1] < rig.height[cam])
+        imgs.append(np.full(int(vis.sum()), i, np.int64))
+        pts.append(j[vis])
+        uvs.append(uv[vis])
+    return np.concatenate(imgs), np.concatenate(pts), np.concatenate(uvs).reshape(-1, 2)
+
+
+def _choose(owner, ok, seen_by, n_img: int, n_points: int, jitter):
+    """Greedy tie-point choice: ``n_points`` times, the image that sees the fewest chosen points so far
+    (ties broken by ``jitter``, then the lowest index) among those that still own an unused candidate
+    gives its next one.  ``owner`` (candidates,) the image that cast each candidate (ascending), ``ok``
+    the candidates seen often enough, ``seen_by`` a CSR pair ``(indptr, images)`` of each candidate's
+    images.  Returns the chosen candidate indices in order."""
+    okc = np.flatnonzero(ok)  # each image's usable candidates, in order (owner is ascending)
+    start = np.searchsorted(owner[okc], np.arange(n_img + 1))
+    left = np.diff(start)
+    ptr = start[:-1].copy()
+    counts = np.zeros(n_img)
+    key = np.where(left > 0, counts + jitter, np.inf)
+    indptr, images = seen_by
+    chosen = []
+    for _ in range(n_points):
+        i = int(np.argmin(key))
+        if key[i] == np.inf:
+            break
+        j = int(okc[ptr[i]])
+        ptr[i] += 1
+        left[i] -= 1
+        chosen.append(j)
+        s = images[indptr[j]:indptr[j + 1]]
+        counts[s] += 1.0
+        key[s] = np.where(left[s] > 0, counts[s] + jitter[s], np.inf)
+        if left[i] == 0:
+            key[i] = np.inf
+    return np.array(chosen, np.int64)
 
 
 def cro_block(cfg: CROConfig = CROConfig()) -> RigBlock:
@@ -162,29 +255,20 @@ def cro_block(cfg: CROConfig = CROConfig()) -> RigBlock:
         Z = urban_surface(XY[:, :, 0], XY[:, :, 1], cfg)
     cand = np.column_stack([XY.reshape(-1, 2), Z.ravel()])
     owner = np.repeat(np.arange(n_img), per)
-    _, vis = _project_all(rig, g_mu, image_camera, cand)
-    ok = vis.sum(axis=0) >= cfg.min_rays
-    counts = np.zeros(n_img)
-    used = ~ok
-    chosen = []
+    cell = 0.5 * min(cfg.footprint)
+    img, j, _ = _visible_pairs(rig, g_mu, image_camera, cand, cell)
+    order = np.argsort(j, kind="stable")  # candidate-major: the images that see each candidate
+    seen_by = (np.searchsorted(j[order], np.arange(len(cand) + 1)), img[order])
+    ok = np.diff(seen_by[0]) >= cfg.min_rays
     jitter = rng.random(n_img) * 1e-3
-    for _ in range(cfg.n_points):
-        avail = np.bincount(owner[~used], minlength=n_img) > 0
-        if not avail.any():
-            break
-        i = int(np.argmin(np.where(avail, counts + jitter, np.inf)))
-        j = int(np.flatnonzero((owner == i) & ~used)[0])
-        used[j] = True
-        chosen.append(j)
-        counts += vis[:, j]
+    chosen = _choose(owner, ok, seen_by, n_img, cfg.n_points, jitter)
     if len(chosen) < cfg.n_points:
         raise ValueError(f"the block yields only {len(chosen)} tie points seen in >= {cfg.min_rays} images; lower "
                          "n_points or min_rays.")
-    X = cand[np.array(chosen)]
-    uv, vis = _project_all(rig, g_mu, image_camera, X)
-    img, pt = np.nonzero(vis)
+    X = cand[chosen]
+    img, pt, uv = _visible_pairs(rig, g_mu, image_camera, X, cell)
     return RigBlock(rig=rig, epochs=epochs, image_epoch=image_epoch, image_camera=image_camera, points=X,
-                    obs=uv[img, pt], obs_image=img, obs_point=pt, sigma=1.0,
+                    obs=uv, obs_image=img, obs_point=pt, sigma=1.0,
                     meta={"config": cfg, "truth_relative": rig.relative.copy(), "truth_epochs": epochs.copy()})
 
 

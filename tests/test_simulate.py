@@ -1,0 +1,90 @@
+"""The scalable simulator: the same blocks as the all-pairs projection it replaced, bit for bit."""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from photokit.rig import compose, pose_matrix
+from photokit.simulate import CROConfig, _maltese_cross, _visible_pairs, cro_block
+
+
+def digest(b):
+    h = hashlib.sha256()
+    for a in (b.epochs, b.image_epoch, b.image_camera, b.points, b.obs, b.obs_image, b.obs_point, b.rig.relative):
+        a = np.ascontiguousarray(a)
+        h.update(str(a.dtype).encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+# computed with the all-pairs code (photokit 0b7400f: every candidate projected into every image)
+REFERENCE = [
+    ({}, "4f5fc43f51cf61988c7d8f426c377af558037ff5c962a3e83dde67a7da585146", 12491),
+    ({"strips": 2, "images_per_strip": 4, "n_points": 90},
+     "930474aa973647a605f66abaf6b7584c5765d8de484d504991274fd1bb363329", 746),
+    ({"strips": 1, "images_per_strip": 2, "n_points": 3, "min_rays": 2},
+     "048bc8611e05ba8650bb61e89b383ae7164ec8272cd03e984522e0e801e6d9a8", 14),
+    ({"strips": 3, "images_per_strip": 5, "n_points": 200, "min_rays": 5, "oblique_deg": 45.0, "seed": 7},
+     "2d79e7fe74a2877635f0e02c7b1028e55a859de3aa7092d4e478fba655b2ab22", 2334),
+    ({"strips": 16, "images_per_strip": 4, "n_points": 1200, "seed": 2},
+     "a9f1cc78a1cdca4ef3812197b02dbc9090ce94871f592877b5dc5529bf079f2b", 16882),
+]
+
+
+@pytest.mark.parametrize("kw,sha,n_obs", REFERENCE)
+def test_same_block_as_the_all_pairs_code(kw, sha, n_obs):
+    b = cro_block(CROConfig(**kw))
+    assert len(b.obs) == n_obs
+    assert digest(b) == sha
+
+
+def _brute(rig, g, cams, X):
+    R, t = pose_matrix(g)
+    P = np.einsum("nij,pj->npi", R, X) + t[:, None, :]
+    z = P[:, :, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = rig.f[cams][:, None, None] * P[:, :, :2] / z[:, :, None]
+    uv = uv + np.stack([rig.cx[cams], rig.cy[cams]], axis=1)[:, None, :]
+    vis = (z > 0) & (uv[:, :, 0] >= 0) & (uv[:, :, 0] < rig.width[cams][:, None]) & (uv[:, :, 1] >= 0) & (
+        uv[:, :, 1] < rig.height[cams][:, None])
+    img, pt = np.nonzero(vis)
+    return img, pt, uv[img, pt]
+
+
+@pytest.mark.parametrize("oblique", [30.0, 75.0])  # 75 deg: corner rays above the horizon, no footprint box
+def test_footprint_index_equals_all_pairs(oblique):
+    cfg = CROConfig(strips=3, images_per_strip=4, oblique_deg=oblique, n_points=50)
+    rig = _maltese_cross(cfg)
+    b = cro_block(CROConfig(strips=3, images_per_strip=4, n_points=50))
+    cams = b.image_camera
+    g = compose(rig.relative[cams], b.epochs[b.image_epoch])
+    rng = np.random.default_rng(5)
+    lo, hi = b.points.min(axis=0), b.points.max(axis=0)
+    X = lo - 300 + (hi - lo + 600) * rng.random((4000, 3))
+    X[:, 2] = lo[2] + (hi[2] - lo[2]) * rng.random(4000)
+    got = _visible_pairs(rig, g, cams, X, cell=0.5 * min(cfg.footprint))
+    ref = _brute(rig, g, cams, X)
+    assert len(ref[0]) > 1000
+    for a, r in zip(got, ref, strict=True):
+        np.testing.assert_array_equal(a, r)
+
+
+def test_large_block_is_sparse_and_complete():
+    b = cro_block(CROConfig(strips=6, images_per_strip=12, n_points=6000, seed=1))  # 360 images
+    assert b.m * b.k == 360 and b.n == 6000
+    rays = np.bincount(b.obs_point, minlength=b.n)
+    assert rays.min() >= 3
+    assert np.all(np.bincount(b.obs_image, minlength=360) > 0)
+    # every observation projects back onto its pixel
+    g = b.image_poses()
+    R, t = pose_matrix(g[b.obs_image])
+    P = np.einsum("nij,nj->ni", R, b.points[b.obs_point]) + t
+    f = b.rig.f[b.image_camera[b.obs_image]]
+    np.testing.assert_allclose(f[:, None] * P[:, :2] / P[:, 2:] + 0.5 * np.array([10328, 7760]), b.obs, atol=1e-6)
+
+
+def test_too_many_points_is_a_clear_error():
+    with pytest.raises(ValueError, match="lower n_points or min_rays"):
+        cro_block(CROConfig(strips=1, images_per_strip=2, n_points=500, min_rays=5))
