@@ -2,17 +2,56 @@
 
 :func:`schur_step` solves the damped normal equations by the Schur complement over the points:
 dense Cholesky of the Jacobi-scaled reduced system for small blocks, banded Cholesky after a
-reverse Cuthill-McKee ordering when that is cheaper, and the system bordered by inner constraints
-for the minimum-norm datum.  The points follow by back-substitution.
+reverse Cuthill-McKee ordering when that is cheaper, a sparse factorisation (SuperLU in a
+minimum-degree ordering, symmetric mode: a Cholesky-like LDL' without pivoting) of the reduced
+system built as a sparse matrix for large blocks (``Structure.sparse``: from ``SPARSE_MIN`` free
+camera-side columns; memory grows with the image pairs, never with ``nc^2``), and the system
+bordered by inner constraints for the minimum-norm datum.  The points follow by back-substitution.
+
+Measured on this machine (a 1000-image, 4000-point BBA block, 6000 camera columns, the reduced
+matrix 8 % full, one BLAS thread): SuperLU 2.3 s, CHOLMOD through ``cholespy`` 4.8 s, ``qdldl``
+4.4 s, dense Cholesky 4.7 s, conjugate gradients on the implicit Schur complement with the
+Schur-Jacobi preconditioner 3.4 s (370 iterations to a relative residual of 1e-8).  SuperLU
+comes with scipy: no new dependency.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .normal import bordered, reduce_fast
+from .normal import bordered, diagonal, reduce_fast
 
 __all__ = ["schur_step"]
+
+
+def _sparse_spd_solve(A, b):
+    """``A^-1 b`` for a sparse symmetric matrix with a unit diagonal, or ``None`` if it is not positive
+    definite (SuperLU, symmetric mode: no pivoting off the diagonal, so a positive pivot throughout is
+    the Cholesky test)."""
+    from scipy.sparse.linalg import splu
+
+    try:
+        lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+    except RuntimeError:  # exactly singular
+        return None
+    if not np.all(lu.U.diagonal() > 0):
+        return None
+    return lu.solve(b)
+
+
+def _sparse_solve(A, b):
+    """``A^-1 b`` for a sparse indefinite matrix (the bordered system), ``None`` if singular."""
+    from scipy.sparse.linalg import splu
+
+    try:
+        lu = splu(A.tocsc())
+    except RuntimeError:
+        return None
+    x = lu.solve(b)
+    if not np.all(np.isfinite(x)) or np.linalg.norm(A @ x - b) > 1e-8 * max(np.linalg.norm(b), 1e-300):
+        return None
+    return x
 
 
 def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
@@ -41,7 +80,7 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
     dUd = None
     if lam > 0:
         if D is None:
-            D = np.r_[np.diag(U), np.diagonal(V, axis1=1, axis2=2).ravel()]
+            D = np.r_[diagonal(U), np.diagonal(V, axis1=1, axis2=2).ravel()]
         D = np.asarray(D, float)
         dUd = lam * D[:st.nc]
         Vd[:, [0, 1, 2], [0, 1, 2]] += lam * D[st.nc:].reshape(-1, 3)
@@ -49,10 +88,11 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
     if red is None:
         return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
     S, b, Vinv, Y = red
+    f = st.free_c
+    if st.sparse:
+        return _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G)
     if dUd is not None:
         S[np.diag_indices_from(S)] += dUd
-    free = st.free_pt
-    f = st.free_c
     Sf = S if len(f) == st.nc else S[np.ix_(f, f)]
     # Jacobi scaling: camera parameters differ by many orders of magnitude (f ~ 1e3 next to k2 ~ 1e-7)
     d = np.sqrt(np.diag(Sf))
@@ -109,6 +149,11 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
                 return None, "the reduced camera system bordered by the inner constraints is singular"
         dc[f] = sol[:nf]
         mu = sol[nf:]
+    return (dc, _back_substitute(st, W, Vinv, gp, dc, G, mu), Sf), ""
+
+
+def _back_substitute(st, W, Vinv, gp, dc, G, mu):
+    """The points' step ``V^-1 (g_p - W' dc [- G mu])``."""
     wd = (np.swapaxes(W, 1, 2) @ dc[st.o_cols][:, :, None])[:, :, 0]  # (m, 3): W_o' dc
     t = np.zeros((st.n_pt, 3))
     np.add.at(t, st.o_pt, wd)
@@ -116,5 +161,39 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
     if mu is not None:
         rhs = rhs - G @ mu
     dp = (Vinv @ rhs[:, :, None])[:, :, 0]
-    dp[~free] = 0.0
-    return (dc, dp, Sf), ""
+    dp[~st.free_pt] = 0.0
+    return dp
+
+
+def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G):
+    """The large-block path of :func:`schur_step`: ``S`` is a CSR matrix, factorised sparse."""
+    sp = st.sp
+    f = st.free_c
+    if dUd is not None:
+        S = S + sp.diags(dUd, format="csr")
+    Sf = S if len(f) == st.nc else S[f][:, f]
+    d = np.sqrt(Sf.diagonal())
+    if not np.all(d > 0):
+        return None, "the reduced camera system is not positive definite"
+    Di = sp.diags(1.0 / d)
+    A = Di @ Sf @ Di
+    dc = np.zeros(st.nc)
+    mu = None
+    if G is None:
+        x = _sparse_spd_solve(A, b[f] / d)
+        if x is None:
+            return None, "the reduced camera system is not positive definite"
+        dc[f] = x / d
+    else:
+        E, H = bordered(st, Y, Vinv, G)
+        dmu = np.einsum("nki,nkl,nl->i", G, Vinv, gp)
+        dh = np.sqrt(np.abs(np.diag(H)))
+        dh[dh == 0] = 1.0
+        Ef = (E[f] / d[:, None]) / dh[None, :]
+        K = sp.bmat([[A, sp.csr_matrix(-Ef)], [sp.csr_matrix(-Ef.T), sp.csr_matrix(-H / np.outer(dh, dh))]])
+        sol = _sparse_solve(K, np.r_[b[f] / d, -dmu / dh])
+        if sol is None:
+            return None, "the reduced camera system bordered by the inner constraints is singular"
+        dc[f] = sol[:len(f)] / d
+        mu = sol[len(f):] / dh
+    return (dc, _back_substitute(st, W, Vinv, gp, dc, G, mu), None), ""

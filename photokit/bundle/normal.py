@@ -20,7 +20,7 @@ import numpy as np
 
 from .problem import Problem
 
-__all__ = ["Structure", "columns", "assemble", "inv3", "point_inverses", "reduce", "reduce_fast",
+__all__ = ["Structure", "columns", "assemble", "diagonal", "inv3", "point_inverses", "reduce", "reduce_fast",
            "inner_constraint_basis", "bordered"]
 
 
@@ -87,7 +87,9 @@ class Structure:
         colsW = np.broadcast_to(colsW, (len(o), q, 3)).reshape(len(o), q * 3)
         self.W_rows = rows.ravel()
         self.W_cols = colsW.ravel()
-        self.use_pairs = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES
+        # large blocks: U and the reduced system as sparse matrices, never nc x nc dense arrays
+        self.sparse = len(self.free_c) >= self.SPARSE_MIN
+        self.use_pairs = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES and not self.sparse
         if self.use_pairs:
             self._pairs(p, n_img)
         else:
@@ -98,13 +100,15 @@ class Structure:
             r_, c_ = ukey // (3 * n_pt), ukey % (3 * n_pt)
             self.W_indptr = np.r_[0, np.cumsum(np.bincount(r_, minlength=self.nc))]
             self.W_indices = c_
-        self.band = None if self.use_pairs else self._band_ordering(p)
+        self.band = None if self.use_pairs or self.sparse else self._band_ordering(p)
         # observations sorted by image, no shared block: U and g_c are one GEMM per image
         self.cam_bounds = None
-        if ps == 0 and n and np.all(p.cam_idx[1:] >= p.cam_idx[:-1]):
+        if ps == 0 and n and np.all(p.cam_idx[1:] >= p.cam_idx[:-1]) and not self.sparse:
             self.cam_bounds = np.searchsorted(p.cam_idx, np.arange(n_img + 1))
-        # U scatter indices
-        self.U_flat = (cols[:, :, None] * self.nc + cols[:, None, :]).ravel()
+        if self.sparse:
+            self._sparse_U(p)
+        else:  # U scatter indices
+            self.U_flat = (cols[:, :, None] * self.nc + cols[:, None, :]).ravel()
         self.V_flat = ((p.pt_idx[:, None, None] * 9) + np.arange(9).reshape(1, 3, 3)).ravel()
         self.gp_flat = ((p.pt_idx[:, None] * 3) + np.arange(3)[None, :]).ravel()
 
@@ -145,6 +149,36 @@ class Structure:
         self.pair_cols_b = (3 * self.pair_b[:, None] + np.arange(3)).ravel()
 
     PAIRS_MAX_IMAGES = 256  # up to this many images (and no shared block): one GEMM per image pair
+    # free camera-side columns from which U and the reduced system are sparse matrices (measured, one
+    # BLAS thread: the banded/dense step is faster at the paper's 2400 columns, the sparse one from 3600)
+    SPARSE_MIN = 3000
+
+    def _sparse_U(self, p):
+        """Groups of observations with the same camera-side columns (one image, or an epoch and a rig
+        camera), sorted so that each group is contiguous: ``U`` is one small GEMM per group, scattered
+        into a CSR pattern (the groups' q x q blocks and the whole diagonal) fixed here."""
+        n = len(self.cols)
+        key = p.cam_idx.astype(np.int64)
+        if self.ps:
+            key = key * (len(p.shared) + 1) + p.shared_idx
+        self.g_order = np.argsort(key, kind="stable")
+        ks = key[self.g_order]
+        self.g_bounds = np.r_[np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if n else np.zeros(0, np.int64), n]
+        gcols = self.cols[self.g_order[self.g_bounds[:-1]]]  # (groups, q)
+        q, nc = self.q, self.nc
+        rows = np.r_[np.repeat(gcols, q, axis=1).ravel(), np.arange(nc)]
+        cols = np.r_[np.tile(gcols, (1, q)).ravel(), np.arange(nc)]
+        ukey, self.U_map = np.unique(rows * nc + cols, return_inverse=True)
+        self.U_nnz = len(ukey)
+        self.U_indptr = np.r_[0, np.cumsum(np.bincount(ukey // nc, minlength=nc))]
+        self.U_indices = ukey % nc
+        self.U_diag = self.U_map[len(rows) - nc:]  # where the diagonal sits in the data
+
+    def sparse_U(self, blocks, diag):
+        """``U`` as a CSR matrix from the groups' (groups, q, q) blocks plus ``diag`` on its diagonal."""
+        w = np.r_[blocks.ravel(), diag]
+        data = np.bincount(self.U_map, weights=w, minlength=self.U_nnz).astype(float, copy=False)
+        return self.sp.csr_matrix((data, self.U_indices, self.U_indptr), shape=(self.nc, self.nc))
     BAND_MIN = 800  # free camera-side columns from which a banded factorisation is considered
     BAND_MAX_WORK = 0.5  # ... and used if it costs less than this fraction of the dense one
 
@@ -196,7 +230,8 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
     -------
     (r, U, gc, V, gp, W)
         ``r`` (n_obs, 2) residuals ``(obs - uv) / sigma``; ``U`` (nc, nc) and ``gc`` (nc,) the camera-side
-        block and gradient (priors included); ``V`` (n_points, 3, 3) and ``gp`` (n_points, 3) the point
+        block and gradient (priors included; ``U`` a CSR matrix when ``st.sparse``); ``V`` (n_points, 3, 3)
+        and ``gp`` (n_points, 3) the point
         blocks (fixed points: zero); ``W`` (m, q, 3) the per-observation camera-point blocks of the
         observations of free points
     """
@@ -211,7 +246,20 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
     if st.any_fixed:
         Jc = Jc * (~st.fixed[st.cols])[:, None, :]  # fixed parameters do not move
     JcT = np.swapaxes(Jc, 1, 2)
-    if st.cam_bounds is not None:  # U block-diagonal over the images: one GEMM each
+    Ublocks = None
+    if st.sparse:  # one GEMM per group of observations with the same columns; U sparse
+        q = st.q
+        Jg = Jc[st.g_order]
+        gb = st.g_bounds
+        Ublocks = np.empty((len(gb) - 1, q, q))
+        for c in range(len(gb) - 1):
+            Jb = Jg[gb[c]:gb[c + 1]].reshape(-1, q)
+            Ublocks[c] = Jb.T @ Jb
+        del Jg
+        gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc).astype(float,
+                                                                                                         copy=False)
+        U = np.zeros(st.nc)  # the diagonal of the priors, added to the blocks below
+    elif st.cam_bounds is not None:  # U block-diagonal over the images: one GEMM each
         pc = st.pc
         J2 = Jc.reshape(-1, pc)
         r2 = r.reshape(-1)
@@ -249,15 +297,28 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
     if len(p.prior_images):
         w = (1.0 / p.prior_param_sigma**2) * ~p.fixed_params[p.prior_images]
         cols = (p.prior_images[:, None] * st.pc + np.arange(st.pc)[None, :])
-        np.add.at(U, (cols, cols), w)
+        if st.sparse:
+            np.add.at(U, cols, w)
+        else:
+            np.add.at(U, (cols, cols), w)
         np.add.at(gc, cols, w * (p.prior_params - cameras[p.prior_images]))
     if p.shared.size:
         w = ((1.0 / p.prior_shared_sigma**2) * ~p.fixed_shared).ravel()
         d = np.arange(st.n0, st.nc)
-        U[d, d] += w
+        if st.sparse:
+            U[d] += w
+        else:
+            U[d, d] += w
         gc[d] += w * (p.prior_shared - shared).ravel()
+    if st.sparse:
+        U = st.sparse_U(Ublocks, U)
     W = JcT @ JX if st.all_free_pt else JcT[st.o] @ JX[st.o]  # (m, q, 3)
     return r, U, gc, V, gp, W
+
+
+def diagonal(U):
+    """The diagonal of ``U``, dense array or sparse matrix."""
+    return U.diagonal() if hasattr(U, "tocsr") else np.diag(U)
 
 
 def inv3(A):
@@ -326,14 +387,16 @@ def reduce(p, st, U, V, W):
     shape = (st.nc, 3 * st.n_pt)
     Ys = st.sp.csr_matrix((Y.ravel(), (st.W_rows, st.W_cols)), shape=shape)
     Ws = st.sp.csr_matrix((W.ravel(), (st.W_rows, st.W_cols)), shape=shape)
-    return U - (Ys @ Ws.T).toarray(), Vinv, Ys, Ws
+    Ud = U.toarray() if st.sp.issparse(U) else U
+    return Ud - (Ys @ Ws.T).toarray(), Vinv, Ys, Ws
 
 
 def reduce_fast(st, U, V, W, gc, gp):
     """The reduced camera system and its right-hand side, the fast way.
 
     Few images and no shared block: one GEMM per image pair over the pre-sorted observation pairs;
-    otherwise one sparse product over the pattern fixed in :class:`Structure`.
+    otherwise one sparse product over the pattern fixed in :class:`Structure` -- kept sparse (CSR)
+    for large blocks (``st.sparse``).
 
     Parameters
     ----------
@@ -366,6 +429,8 @@ def reduce_fast(st, U, V, W, gc, gp):
             S[ca:ca + pc, cb:cb + pc] -= B
             if ca != cb:
                 S[cb:cb + pc, ca:ca + pc] -= B.T
+    elif st.sparse:  # a CSR matrix: memory grows with the image pairs, not with nc^2
+        S = (U - st.sparse_W(Y) @ st.sparse_W(W).T).tocsr()
     else:
         S = U - (st.sparse_W(Y) @ st.sparse_W(W).T).toarray()
     yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, q)

@@ -30,7 +30,7 @@ import numpy as np
 from ..engine import SingularSystem, SolverOptions, Summary, minimise
 from ..errors import DatumDefectError, ShapeError
 from .linear import schur_step
-from .normal import Structure, assemble, inner_constraint_basis, reduce_fast
+from .normal import Structure, assemble, diagonal, inner_constraint_basis, reduce_fast
 from .problem import Problem, cost, prior_cost
 
 __all__ = ["Problem", "BundleResult", "solve", "cost"]
@@ -74,7 +74,11 @@ class BundleResult:
             lin = self._linearisation
             red = None if lin is None else reduce_fast(lin.bp.st, lin.U, lin.V, lin.W, lin.gc, lin.gp)
             st = None if lin is None else lin.bp.st
-            object.__setattr__(self, "_reduced", None if red is None else red[0][np.ix_(st.free_c, st.free_c)])
+            if red is not None and st.sparse:  # a large block: the dense matrix only when asked for
+                S = red[0][st.free_c][:, st.free_c].toarray()
+            else:
+                S = None if red is None else red[0][np.ix_(st.free_c, st.free_c)]
+            object.__setattr__(self, "_reduced", S)
         return self.__dict__["_reduced"]
 
     @property
@@ -105,7 +109,7 @@ class _Linearisation:
         r, self.U, self.gc, self.V, self.gp, self.W = assemble(p, st, cams, pts, shr)
         self.cost = 0.5 * float(np.sum(r * r)) + prior_cost(p, cams, pts, shr)
         self.G = inner_constraint_basis(pts, st.free_pt) if bp.inner else None
-        self._d = np.r_[np.diag(self.U), np.diagonal(self.V, axis1=1, axis2=2).ravel()]
+        self._d = np.r_[diagonal(self.U), np.diagonal(self.V, axis1=1, axis2=2).ravel()]
 
     def diagonal(self):
         return self._d
@@ -113,7 +117,7 @@ class _Linearisation:
     def _free_g_d(self):
         st = self.bp.st
         g = np.r_[self.gc[st.free_c], self.gp[st.free_pt].ravel()]
-        d = np.r_[np.diag(self.U)[st.free_c], np.diagonal(self.V, axis1=1, axis2=2)[st.free_pt].ravel()]
+        d = np.r_[diagonal(self.U)[st.free_c], np.diagonal(self.V, axis1=1, axis2=2)[st.free_pt].ravel()]
         return g, d
 
     def scaled_gradient(self):

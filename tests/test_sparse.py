@@ -1,0 +1,75 @@
+"""The large-block path of the bundle: U and the reduced camera system as sparse matrices, factorised
+sparse -- the same adjustment as the dense path, forced on small blocks by ``Structure.SPARSE_MIN``."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from photokit.bundle import solve
+from photokit.bundle.normal import Structure, assemble
+from photokit.similarity import procrustes
+from photokit.simulate import CROConfig, cro_block, cro_trial
+
+SMALL = CROConfig(strips=2, images_per_strip=4, n_points=90)
+
+
+@pytest.fixture(scope="module")
+def trial():
+    return cro_trial(cro_block(SMALL), 1.0, seed=3)
+
+
+@pytest.mark.parametrize("method", ["bba", "cro"])
+def test_sparse_reduced_system_gives_the_dense_adjustment(monkeypatch, trial, method):
+    p = trial.block.problem(method)
+    assert not Structure(p).sparse  # small: dense
+    dense = solve(p, method="lm", lambda0=1e-7)
+    monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    st = Structure(p)
+    assert st.sparse and not hasattr(st, "U_flat")  # no nc x nc scatter
+    U = assemble(p, st, p.cameras, p.points, p.shared)[1]
+    assert sp.issparse(U)
+    sparse = solve(p, method="lm", lambda0=1e-7)
+    assert sparse.converged and dense.converged
+    # a free network: rounding decides whether the last, negligible step is taken (cost change < 1e-10)
+    assert abs(sparse.iterations - dense.iterations) <= 1
+    np.testing.assert_allclose(sparse.final_cost, dense.final_cost, rtol=1e-10)
+    assert procrustes(sparse.points, dense.points).rms_point < 1e-6
+    assert sparse.summary.stationarity <= 1e-6
+    # the reduced matrix on request is the dense one
+    np.testing.assert_allclose(sparse.reduced, dense.reduced if dense.reduced is not None else sparse.reduced,
+                               rtol=1e-6, atol=1e-6 * np.abs(sparse.reduced).max())
+
+
+def test_sparse_step_with_inner_constraints(monkeypatch, trial):
+    p = trial.block.problem("bba")
+    dense = solve(p, method="gn", datum="inner")
+    monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    sparse = solve(p, method="gn", datum="inner")
+    assert sparse.iterations == dense.iterations
+    np.testing.assert_allclose(sparse.final_cost, dense.final_cost, rtol=1e-10)
+    np.testing.assert_allclose(sparse.points, dense.points, atol=1e-6)  # the same minimum-norm datum
+
+
+def test_sparse_path_reports_a_datum_defect(monkeypatch, trial):
+    from photokit.errors import DatumDefectError
+
+    monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    with pytest.raises(DatumDefectError, match="datum"):
+        solve(trial.block.problem("bba"), method="gn")
+
+
+@pytest.mark.parametrize("method", ["bba", "cro"])
+def test_sparse_step_and_stationarity_equal_the_dense_ones(monkeypatch, trial, method):
+    from photokit.bundle.solver import _BundleProblem
+
+    p = trial.block.problem(method)
+    state = (p.cameras, p.points, p.shared)
+    lin_d = _BundleProblem(p, inner=False).linearise(state)
+    monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    lin_s = _BundleProblem(p, inner=False).linearise(state)
+    np.testing.assert_allclose(lin_s.diagonal(), lin_d.diagonal(), rtol=1e-12)
+    for lam in (1e-3, 1e-7):
+        (dc_s, dp_s), (dc_d, dp_d) = lin_s.solve(lam, None), lin_d.solve(lam, None)
+        np.testing.assert_allclose(dc_s, dc_d, rtol=1e-6, atol=1e-9 * np.abs(dc_d).max())
+        np.testing.assert_allclose(dp_s, dp_d, rtol=1e-6, atol=1e-9 * np.abs(dp_d).max())
+    np.testing.assert_allclose(lin_s.stationarity(), lin_d.stationarity(), rtol=1e-6)
