@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 
@@ -43,3 +45,18 @@ def ceres_options(pycolmap, opts, threads=2, **rule):
     opts.ceres.auto_select_solver_type = True
     opts.ceres.min_num_residuals_for_cpu_multi_threading = 1  # use the threads at every size
     return opts
+
+
+def adjust(pycolmap, rec, opts):
+    """Ceres on every registered image through pycolmap's default bundle adjuster (the free network:
+    no gauge fixed, as photokit's LM).  Returns ``(seconds, successful steps, termination message)``;
+    ``pycolmap.bundle_adjustment`` returns no summary in pycolmap 4."""
+    config = pycolmap.BundleAdjustmentConfig()
+    for i in rec.reg_image_ids():
+        config.add_image(i)
+    ba = pycolmap.create_default_bundle_adjuster(opts, config, rec)
+    t = time.perf_counter()
+    s = ba.solve()
+    dt = time.perf_counter() - t
+    cs = getattr(s, "ceres_summary", s)
+    return dt, int(cs.num_successful_steps), str(cs.message)

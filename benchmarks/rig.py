@@ -47,9 +47,11 @@ def rel_errors(est, truth):
     return ang[1:], 1e3 * np.linalg.norm(centres(est) - centres(truth), axis=1)[1:]
 
 
-def pycolmap_rig_ba(block, threads=2):  # pragma: no cover -- optional peer
+def pycolmap_rig_ba(block, threads=2, adjust=None):  # pragma: no cover -- optional peer
     """pycolmap's rig bundle adjustment on the block's initial values; ``None`` without pycolmap.
-    Returns ``(seconds, epochs, relative, points, iterations)`` in photokit's parametrisation."""
+    Returns ``(seconds, epochs, relative, points, iterations)`` in photokit's parametrisation.
+    ``adjust(pycolmap, rec, opts) -> (seconds, iterations, message)`` replaces
+    ``pycolmap.bundle_adjustment`` (``_colmap.adjust``: Ceres's own summary)."""
     try:
         import pycolmap
     except ImportError:
@@ -94,15 +96,18 @@ def pycolmap_rig_ba(block, threads=2):  # pragma: no cover -- optional peer
     opts.refine_rig_from_world = True
     opts.print_summary = False
     ceres_options(pycolmap, opts, threads)
-    t = time.perf_counter()
-    summary = pycolmap.bundle_adjustment(rec, opts)
-    dt = time.perf_counter() - t
     its = None
-    for name in ("num_successful_steps", "iterations"):
-        v = getattr(summary, name, None)
-        if v is not None:
-            its = v if isinstance(v, int) else len(v)
-            break
+    if adjust is not None:
+        dt, its, _ = adjust(pycolmap, rec, opts)
+    else:
+        t = time.perf_counter()
+        summary = pycolmap.bundle_adjustment(rec, opts)
+        dt = time.perf_counter() - t
+        for name in ("num_successful_steps", "iterations"):
+            v = getattr(summary, name, None)
+            if v is not None:
+                its = v if isinstance(v, int) else len(v)
+                break
     epochs = block.epochs.copy()
     for e in range(block.m):
         M = rec.frame(e + 1).rig_from_world.matrix()
