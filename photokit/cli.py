@@ -254,7 +254,16 @@ def _cro_experiment(args) -> int:
                               ("n_points", args.points), ("seed", args.block_seed)) if v is not None}
     cfg = replace(cfg, **over)
     noise = None if args.noise is None else [float(v) for v in args.noise]
-    exp = run_experiment(noise, args.trials, cfg=cfg, seed=args.seed, workers=args.workers, progress=not args.quiet)
+    if args.scheduler and args.executor != "dask":
+        raise ValueError("--scheduler needs --executor dask.")
+    trials_dir = args.resume or (str(Path(args.out) / "trials") if args.out else None)
+    if args.resume and not Path(args.resume).is_dir():
+        raise ValueError(f"--resume {args.resume}: no such folder (the trials folder of an earlier run, "
+                         "e.g. OUT/trials).")
+    exp = run_experiment(noise, args.trials, cfg=cfg, seed=args.seed, workers=args.workers, progress=not args.quiet,
+                         executor=args.executor, scheduler=args.scheduler, trials_dir=trials_dir)
+    if trials_dir:
+        print(f"finished trials in {trials_dir}/ (--resume {trials_dir} skips them)")
     print(exp)
     if args.out:
         import matplotlib
@@ -326,6 +335,14 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--points", type=int, help="tie points (default 700)")
     e.add_argument("--block-seed", type=int, help="seed of the simulated city and tie points (default 0)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.add_argument("--executor", choices=("process", "dask"), default="process",
+                   help="where the trials run: a local process pool (default) or Dask distributed (pip install "
+                        "'photokit[dask]'); the results are the same bits")
+    e.add_argument("--scheduler", metavar="ADDRESS",
+                   help="the Dask scheduler (tcp://host:8786); default: a LocalCluster of --workers processes")
+    e.add_argument("--resume", metavar="DIR",
+                   help="the trials folder of an earlier run (OUT/trials): its finished trials are not run again, "
+                        "new ones are added to it")
     e.set_defaults(func=_cro_experiment)
     k = sub.add_parser("package", help="build a Gradescope autograder zip")
     k.add_argument("exercise", help="exercise folder")

@@ -107,8 +107,106 @@ def _finite(obj):
     return obj
 
 
-def _init_worker():
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+EXECUTORS = ("process", "dask")
+# one BLAS thread in every worker: the many small products gain nothing from threads, and a threaded
+# reduction may change the last bit of a sum with the number of threads
+BLAS_ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _run_pool(jobs, workers, finished, scheduler=None):
+    """The trials in a pool of ``workers`` spawned processes (one worker too: the trials never run
+    in the calling process, whose BLAS may have been loaded with several threads)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    old = {k: os.environ.get(k) for k in BLAS_ONE_THREAD}
+    os.environ.update(BLAS_ONE_THREAD)  # inherited by the spawned workers before they load numpy
+    try:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+            for fu in as_completed([ex.submit(_job, j) for j in jobs]):
+                finished(fu.result())
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_dask(jobs, workers, finished, scheduler=None):
+    """The trials on Dask distributed: the cluster at ``scheduler``, or a ``LocalCluster`` of
+    ``workers`` processes with one thread and one BLAS thread each."""
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ImportError("executor='dask' needs Dask distributed: pip install 'photokit[dask]'") from None
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               env=dict(BLAS_ONE_THREAD))
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futs = client.map(_job, jobs, pure=False)
+        for fu in as_completed(futs):
+            finished(fu.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+class _TrialStore:
+    """Finished trials, one JSON file each (``trial-LLL-TTTT.json``), written atomically as they
+    complete; a file records its job (noise, seed, configuration, solver options) and is used only
+    for the same job."""
+
+    def __init__(self, folder):
+        from pathlib import Path
+
+        self.dir = Path(folder)
+        if self.dir.exists() and not self.dir.is_dir():
+            raise ValueError(f"{self.dir} is not a folder: give the trials folder of an earlier run.")
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    @staticmethod
+    def _key(job):
+        level, trial, noise, seed, cfg, details, solve_kw = job
+        return {"level": level, "trial": trial, "noise_px": noise, "seed": seed, "config": asdict(cfg),
+                "details": bool(details), "solve_kw": solve_kw or {}}
+
+    def _path(self, level, trial):
+        return self.dir / f"trial-{level:03d}-{trial:04d}.json"
+
+    def load(self, job):
+        import json
+
+        path = self._path(job[0], job[1])
+        if not path.exists():
+            return None
+        try:
+            d = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            return None  # a file cut short: run the trial again
+        if d.get("job") != json.loads(json.dumps(self._key(job))):
+            raise ValueError(f"{path} holds a trial of another experiment (configuration, seed or noise level "
+                             "differ): resume with the options of the run that wrote it, or use another folder.")
+        rows = d["rows"]
+        for r in rows:
+            for k in ("point_err", "cop_err"):
+                if k in r:
+                    r[k] = np.asarray(r[k], float)
+        return rows
+
+    def save(self, job, rows):
+        import json
+
+        out = [{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()} for r in rows]
+        path = self._path(job[0], job[1])
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"job": self._key(job), "rows": out}))
+        os.replace(tmp, path)
 
 
 class _Progress:
@@ -199,9 +297,18 @@ class Experiment:
 
 
 def run_experiment(noise=None, trials: int = 3, *, cfg: CROConfig | None = None, seed: int = 0,
-                   workers: int | None = None, progress: bool = True, solve_kw: dict | None = None) -> Experiment:
-    """Run ``trials`` trials at each noise level (default the paper's ten), both methods, in
-    ``workers`` processes (default: the number of CPUs).  Deterministic for ``(cfg, seed)``."""
+                   workers: int | None = None, progress: bool = True, solve_kw: dict | None = None,
+                   executor: str = "process", scheduler: str | None = None, trials_dir=None) -> Experiment:
+    """Run ``trials`` trials at each noise level (default the paper's ten), both methods.
+
+    The trials run in ``workers`` processes (default: the number of CPUs) with one BLAS thread
+    each: a local process pool (``executor="process"``), or Dask distributed (``"dask"``) -- on the
+    cluster whose scheduler is at ``scheduler`` (``"tcp://host:8786"``), or on a ``LocalCluster`` of
+    ``workers`` single-threaded worker processes when none is given.  Every trial is seeded by its
+    own indices, so the results (all but the wall times) are the same bits for any executor and any
+    number of workers.  With ``trials_dir`` each finished trial is written there as one JSON file as
+    soon as it completes, and trials already there (of the same configuration) are not run again: a
+    long run that stopped is resumed by running it again with the same folder."""
     from scipy import stats
 
     cfg = CROConfig() if cfg is None else cfg
@@ -211,35 +318,36 @@ def run_experiment(noise=None, trials: int = 3, *, cfg: CROConfig | None = None,
     if trials < 1:
         raise ValueError("trials must be >= 1.")
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError("workers must be >= 1.")
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, not {executor!r}.")
+    if scheduler is not None and executor != "dask":
+        raise ValueError("a scheduler address needs executor='dask'.")
     t0 = time.perf_counter()
     truth = _truth(cfg)
     low = int(np.argmin(levels))
     jobs = [(li, t, float(nz), _seed(seed, li, t), cfg, li == low, solve_kw)
             for li, nz in enumerate(levels) for t in range(trials)]
-    bar = _Progress(len(jobs), enabled=progress)
-    results = []
-    if workers <= 1 or len(jobs) == 1:
-        for j in jobs:
-            results.append(_job(j))
-            bar.step()
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    results, todo = [], jobs
+    store = None if trials_dir is None else _TrialStore(trials_dir)
+    if store is not None:
+        done = {j[:2]: store.load(j) for j in jobs}
+        results = [rows for rows in done.values() if rows is not None]
+        todo = [j for j in jobs if done[j[:2]] is None]
+    bar = _Progress(len(todo), enabled=progress)
 
-        old = os.environ.get("OPENBLAS_NUM_THREADS")
-        os.environ["OPENBLAS_NUM_THREADS"] = "1"  # one BLAS thread per worker process
-        try:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                     initializer=_init_worker) as ex:
-                futs = [ex.submit(_job, j) for j in jobs]
-                for fu in as_completed(futs):
-                    results.append(fu.result())
-                    bar.step()
-        finally:
-            if old is None:
-                os.environ.pop("OPENBLAS_NUM_THREADS", None)
-            else:
-                os.environ["OPENBLAS_NUM_THREADS"] = old
+    by_key = {j[:2]: j for j in jobs}
+
+    def finished(rows):
+        if store is not None:
+            store.save(by_key[(rows[0]["level"], rows[0]["trial"])], rows)
+        results.append(rows)
+        bar.step()
+
+    if todo:
+        run = _run_dask if executor == "dask" else _run_pool
+        run(todo, workers, finished, scheduler)
     rows = sorted((r for rs in results for r in rs), key=lambda r: (r["level"], r["trial"], METHODS.index(r["method"])))
     summary, tt = [], {"paired": []}
     for li, nz in enumerate(levels):
