@@ -73,3 +73,29 @@ def test_sparse_step_and_stationarity_equal_the_dense_ones(monkeypatch, trial, m
         np.testing.assert_allclose(dc_s, dc_d, rtol=1e-6, atol=1e-9 * np.abs(dc_d).max())
         np.testing.assert_allclose(dp_s, dp_d, rtol=1e-6, atol=1e-9 * np.abs(dp_d).max())
     np.testing.assert_allclose(lin_s.stationarity(), lin_d.stationarity(), rtol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["bba", "cro"])
+def test_conjugate_gradients_give_the_dense_step_and_adjustment(monkeypatch, trial, method):
+    """Schur-Jacobi preconditioned CG on the sparse reduced system (forced): the dense step to its
+    tolerance, and the same adjustment at the default tolerance."""
+    from photokit.bundle.solver import _BundleProblem
+
+    p = trial.block.problem(method)
+    state = (p.cameras, p.points, p.shared)
+    lin_d = _BundleProblem(p, inner=False).linearise(state)
+    dense = solve(p, method="lm", lambda0=1e-7)
+    monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    monkeypatch.setattr(Structure, "PCG_MIN", 0)
+    cg = solve(p, method="lm", lambda0=1e-7)
+    assert cg.converged and abs(cg.iterations - dense.iterations) <= 1
+    np.testing.assert_allclose(cg.final_cost, dense.final_cost, rtol=1e-10)
+    monkeypatch.setattr(Structure, "PCG_RTOL", 1e-12)
+    bp = _BundleProblem(p, inner=False)
+    lin = bp.linearise(state)
+    dc, dp = lin.solve(1e-3, None)
+    assert bp.st.pcg_iterations > 0  # the CG path ran
+    dc_d, dp_d = lin_d.solve(1e-3, None)
+    np.testing.assert_allclose(dc, dc_d, rtol=1e-6, atol=1e-8 * np.abs(dc_d).max())
+    np.testing.assert_allclose(dp, dp_d, rtol=1e-6, atol=1e-8 * np.abs(dp_d).max())
+    np.testing.assert_allclose(lin.stationarity(), lin_d.stationarity(), rtol=1e-6)

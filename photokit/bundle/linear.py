@@ -5,14 +5,20 @@ dense Cholesky of the Jacobi-scaled reduced system for small blocks, banded Chol
 reverse Cuthill-McKee ordering when that is cheaper, a sparse factorisation (SuperLU in a
 minimum-degree ordering, symmetric mode: a Cholesky-like LDL' without pivoting) of the reduced
 system built as a sparse matrix for large blocks (``Structure.sparse``: from ``SPARSE_MIN`` free
-camera-side columns; memory grows with the image pairs, never with ``nc^2``), and the system
-bordered by inner constraints for the minimum-norm datum.  The points follow by back-substitution.
+camera-side columns; memory grows with the image pairs, never with ``nc^2``) or, from
+``Structure.PCG_MIN`` columns, conjugate gradients on it preconditioned by its diagonal blocks
+(Ceres's ``ITERATIVE_SCHUR`` with ``SCHUR_JACOBI``; relative residual ``PCG_RTOL``, the
+factorisation if CG does not get there), and the system bordered by inner constraints for the
+minimum-norm datum.  The points follow by back-substitution.
 
 Measured on this machine (a 1000-image, 4000-point BBA block, 6000 camera columns, the reduced
 matrix 8 % full, one BLAS thread): SuperLU 2.3 s, CHOLMOD through ``cholespy`` 4.8 s, ``qdldl``
 4.4 s, dense Cholesky 4.7 s, conjugate gradients on the implicit Schur complement with the
 Schur-Jacobi preconditioner 3.4 s (370 iterations to a relative residual of 1e-8).  SuperLU
-comes with scipy: no new dependency.
+comes with scipy: no new dependency.  The whole adjustment of a 1000-image BBA block (6000
+columns, 1750 points; 3-4 LM iterations): SuperLU 18.8 s, CG to 1e-6 13.4 s, CG to 1e-3 9.6 s
+(the machine loaded by other jobs); the CG solve grows with the non-zeros of the reduced matrix
+times the iterations, the factorisation with its fill-in.
 """
 
 from __future__ import annotations
@@ -38,6 +44,69 @@ def _sparse_spd_solve(A, b):
     if not np.all(lu.U.diagonal() > 0):
         return None
     return lu.solve(b)
+
+
+def _block_jacobi(st, A):
+    """The Schur-Jacobi preconditioner (Ceres's ``SCHUR_JACOBI``): the inverses of the diagonal blocks
+    of the reduced matrix ``A`` over the free camera-side columns, one block per image row or shared
+    row.  Returns ``apply(r)`` or ``None`` if a block is not positive definite."""
+    f = st.free_c
+    blk = np.where(f < st.n0, f // st.pc, st.n_img + (f - st.n0) // max(st.ps, 1))
+    ublk, bi = np.unique(blk, return_inverse=True)
+    first = np.searchsorted(bi, np.arange(len(ublk))) if np.all(np.diff(bi) >= 0) else None
+    if first is None:  # free columns are in camera-side order: blocks are contiguous
+        return None
+    pos = np.arange(len(f)) - first[bi]
+    size = int(pos.max(initial=0)) + 1
+    co = A.tocoo()
+    same = bi[co.row] == bi[co.col]
+    B = np.zeros((len(ublk), size, size))
+    B[bi[co.row[same]], pos[co.row[same]], pos[co.col[same]]] = co.data[same]
+    pad = np.ones((len(ublk), size), bool)
+    pad[bi, pos] = False
+    B[pad.nonzero()[0], pad.nonzero()[1], pad.nonzero()[1]] = 1.0  # blocks smaller than the largest
+    try:
+        L = np.linalg.cholesky(B)
+    except np.linalg.LinAlgError:
+        return None
+    Binv = np.linalg.inv(L)
+    Binv = np.swapaxes(Binv, 1, 2) @ Binv
+
+    def apply(r):
+        R = np.zeros((len(ublk), size))
+        R[bi, pos] = r
+        return (Binv @ R[:, :, None])[bi, pos, 0]
+
+    return apply
+
+
+def _pcg(A, b, M, rtol, maxiter):
+    """Conjugate gradients on ``A x = b`` preconditioned by ``M``: ``(x, iterations)``; ``x`` is ``None``
+    if ``A`` shows a non-positive curvature or the residual does not reach ``rtol ||b||``."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    nb = float(np.linalg.norm(b))
+    if nb == 0:
+        return x, 0
+    z = M(r)
+    p = z.copy()
+    rz = float(r @ z)
+    for k in range(1, maxiter + 1):
+        Ap = A @ p
+        pAp = float(p @ Ap)
+        if not pAp > 0:
+            return None, k
+        a = rz / pAp
+        x += a * p
+        r -= a * Ap
+        if np.linalg.norm(r) <= rtol * nb:
+            return x, k
+        z = M(r)
+        rz_new = float(r @ z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return None, maxiter
 
 
 def _sparse_solve(A, b):
@@ -180,7 +249,13 @@ def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G):
     dc = np.zeros(st.nc)
     mu = None
     if G is None:
-        x = _sparse_spd_solve(A, b[f] / d)
+        x = None
+        if len(f) >= st.PCG_MIN:  # large: conjugate gradients, the Schur-Jacobi preconditioner
+            M = _block_jacobi(st, A)
+            if M is not None:
+                x, st.pcg_iterations = _pcg(A, b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER)
+        if x is None:  # smaller, or CG did not converge: a sparse factorisation
+            x = _sparse_spd_solve(A, b[f] / d)
         if x is None:
             return None, "the reduced camera system is not positive definite"
         dc[f] = x / d

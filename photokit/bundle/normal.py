@@ -152,6 +152,12 @@ class Structure:
     # free camera-side columns from which U and the reduced system are sparse matrices (measured, one
     # BLAS thread: the banded/dense step is faster at the paper's 2400 columns, the sparse one from 3600)
     SPARSE_MIN = 3000
+    # ... and from which the sparse reduced system is solved by preconditioned conjugate gradients
+    # (relative residual PCG_RTOL, at most PCG_MAXITER iterations, else the sparse factorisation)
+    PCG_MIN = 5000
+    PCG_RTOL = 1e-6
+    PCG_MAXITER = 3000
+    pcg_iterations = 0  # of the last CG solve (diagnostics)
 
     def _sparse_U(self, p):
         """Groups of observations with the same camera-side columns (one image, or an epoch and a rig
