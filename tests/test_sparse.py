@@ -94,7 +94,7 @@ def test_conjugate_gradients_give_the_dense_step_and_adjustment(monkeypatch, tri
     bp = _BundleProblem(p, inner=False)
     lin = bp.linearise(state)
     dc, dp = lin.solve(1e-3, None)
-    assert bp.st.pcg_iterations > 0  # the CG path ran
+    assert bp.st.pcg_iterations > 0 and bp.st.last_path == "implicit CG"  # S never formed
     dc_d, dp_d = lin_d.solve(1e-3, None)
     np.testing.assert_allclose(dc, dc_d, rtol=1e-6, atol=1e-8 * np.abs(dc_d).max())
     np.testing.assert_allclose(dp, dp_d, rtol=1e-6, atol=1e-8 * np.abs(dp_d).max())

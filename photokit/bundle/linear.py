@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .normal import bordered, diagonal, reduce_fast
+from .normal import bordered, diagonal, point_inverses, reduce_fast
 
 __all__ = ["schur_step"]
 
@@ -78,6 +78,110 @@ def _block_jacobi(st, A):
         return (Binv @ R[:, :, None])[bi, pos, 0]
 
     return apply
+
+
+def _schur_jacobi_blocks(st, U, W, Vinv, dUd):
+    """The diagonal blocks of ``S = U - W V^-1 W'`` (one per image row and per shared row) without
+    forming ``S``: ``W`` summed per (point, block) -- the observations of one point that share a
+    block (the images of an epoch, the images of a rig camera) couple within it.  Returns
+    ``(blocks (nb, b, b), block of each column, position in its block)``."""
+    nc, pc, ps = st.nc, st.pc, st.ps
+    col = np.arange(nc)
+    blk = np.where(col < st.n0, col // pc, st.n_img + (col - st.n0) // max(ps, 1))
+    pos = np.where(col < st.n0, col % pc, (col - st.n0) % max(ps, 1))
+    nb, size = st.n_img + ((nc - st.n0) // ps if ps else 0), max(pc, ps)
+    B = np.zeros((nb, size, size))
+    co = U.tocoo()
+    same = blk[co.row] == blk[co.col]
+    np.add.at(B, (blk[co.row[same]], pos[co.row[same]], pos[co.col[same]]), co.data[same])
+    if dUd is not None:
+        B[blk, pos, pos] += dUd
+    for lo, hi in ((0, pc), (pc, pc + ps)) if ps else ((0, pc),):
+        cb = blk[st.o_cols[:, lo]]  # the block of this part of each observation
+        key = st.o_pt.astype(np.int64) * nb + cb
+        uk, inv = np.unique(key, return_inverse=True)
+        Wk = np.zeros((len(uk), hi - lo, 3))
+        np.add.at(Wk, inv, W[:, lo:hi, :])
+        pk = uk // nb
+        C = Wk @ Vinv[pk] @ np.swapaxes(Wk, 1, 2)
+        Bv = B[:, :hi - lo, :hi - lo]  # a view: the blocks of this kind are hi - lo wide
+        np.subtract.at(Bv, uk % nb, C)
+    return B, blk, pos
+
+
+def _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd):
+    """ITERATIVE_SCHUR: conjugate gradients on the reduced system with the Schur complement applied
+    implicitly, ``S x = U x - W (V^-1 (W' x))`` -- ``S`` is never formed, memory grows with the
+    observations -- and the Schur-Jacobi preconditioner.  ``None`` if CG does not converge or a
+    block is not positive definite (the caller then forms and factorises ``S``)."""
+    Vinv = point_inverses(st, Vd)
+    if Vinv is None:
+        return None
+    f = st.free_c
+    Ws = st.sparse_W(W)
+    WsT = Ws.T.tocsr()
+    Y = W @ Vinv[st.o_pt]
+    yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]
+    b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc)
+    B, blk, pos = _schur_jacobi_blocks(st, U, W, Vinv, dUd)
+    dfull = B[blk, pos, pos]
+    d = np.sqrt(dfull[f])
+    if not np.all(d > 0):
+        return None
+    # the free columns, Jacobi-scaled; a fixed column of a block is an identity row and column
+    fixed = np.ones(st.nc, bool)
+    fixed[f] = False
+    B[blk[fixed], pos[fixed], :] = 0.0
+    B[blk[fixed], :, pos[fixed]] = 0.0
+    B[blk[fixed], pos[fixed], pos[fixed]] = 1.0
+    sc = np.ones(B.shape[:2])  # the Jacobi scale of each block entry (1 for fixed and padding)
+    sc[blk[f], pos[f]] = d
+    B = B / sc[:, :, None] / sc[:, None, :]
+    used = np.zeros(B.shape[:2], bool)
+    used[blk, pos] = True
+    ub, up = (~used).nonzero()  # padding of blocks narrower than the widest: identity
+    B[ub, up, :] = 0.0
+    B[ub, :, up] = 0.0
+    B[ub, up, up] = 1.0
+    try:
+        L = np.linalg.cholesky(B)
+    except np.linalg.LinAlgError:
+        return None
+    Li = np.linalg.inv(L)
+    Binv = np.swapaxes(Li, 1, 2) @ Li
+    bf, pf = blk[f], pos[f]
+    nbk = B.shape[0]
+    dU = np.zeros(st.nc) if dUd is None else dUd
+    n3 = 3 * st.n_pt
+
+    def A(x):
+        xf = np.zeros(st.nc)
+        xf[f] = x / d
+        z = (WsT @ xf).reshape(-1, 3)
+        y = (Vinv @ z[:, :, None]).reshape(n3)
+        return (U @ xf + dU * xf - Ws @ y)[f] / d
+
+    def M(r):
+        R = np.zeros((nbk, B.shape[1]))
+        R[bf, pf] = r
+        return (Binv @ R[:, :, None])[bf, pf, 0]
+
+    x, st.pcg_iterations = _pcg(_Op(A), b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER)
+    if x is None:
+        return None
+    dc = np.zeros(st.nc)
+    dc[f] = x / d
+    return (dc, _back_substitute(st, W, Vinv, gp, dc, None, None), None), ""
+
+
+class _Op:
+    """``A @ x`` for a function."""
+
+    def __init__(self, fun):
+        self.fun = fun
+
+    def __matmul__(self, x):
+        return self.fun(x)
 
 
 def _pcg(A, b, M, rtol, maxiter):
@@ -153,6 +257,11 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
         D = np.asarray(D, float)
         dUd = lam * D[:st.nc]
         Vd[:, [0, 1, 2], [0, 1, 2]] += lam * D[st.nc:].reshape(-1, 3)
+    if st.sparse and G is None and len(st.free_c) >= st.PCG_MIN:
+        out = _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd)
+        if out is not None:
+            st.last_path = "implicit CG"
+            return out
     red = reduce_fast(st, U, Vd, W, gc, gp)
     if red is None:
         return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
@@ -254,7 +363,9 @@ def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G):
             M = _block_jacobi(st, A)
             if M is not None:
                 x, st.pcg_iterations = _pcg(A, b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER)
+        st.last_path = "CG"
         if x is None:  # smaller, or CG did not converge: a sparse factorisation
+            st.last_path = "sparse factorisation"
             x = _sparse_spd_solve(A, b[f] / d)
         if x is None:
             return None, "the reduced camera system is not positive definite"

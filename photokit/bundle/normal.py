@@ -149,15 +149,18 @@ class Structure:
         self.pair_cols_b = (3 * self.pair_b[:, None] + np.arange(3)).ravel()
 
     PAIRS_MAX_IMAGES = 256  # up to this many images (and no shared block): one GEMM per image pair
-    # free camera-side columns from which U and the reduced system are sparse matrices (measured, one
-    # BLAS thread: the banded/dense step is faster at the paper's 2400 columns, the sparse one from 3600)
-    SPARSE_MIN = 3000
-    # ... and from which the sparse reduced system is solved by preconditioned conjugate gradients
-    # (relative residual PCG_RTOL, at most PCG_MAXITER iterations, else the sparse factorisation)
-    PCG_MIN = 5000
+    # free camera-side columns from which U and the reduced system are sparse matrices, and from
+    # which the reduced system is solved by preconditioned conjugate gradients with the Schur
+    # complement applied implicitly (relative residual PCG_RTOL, at most PCG_MAXITER iterations, else
+    # S is formed sparse and factorised).  Measured, one BLAS thread, whole LM adjustments: implicit CG
+    # 0.10 s against 0.21-0.53 s dense at 720 columns (120 images), 0.8 s against 1.5-2.1 s at the
+    # paper's 2400, 3.4 s against 18.8 s (SuperLU) at 6000; equal at 240 columns
+    SPARSE_MIN = 600
+    PCG_MIN = 600
     PCG_RTOL = 1e-6
     PCG_MAXITER = 3000
     pcg_iterations = 0  # of the last CG solve (diagnostics)
+    last_path = ""  # the sparse path the last step took: "implicit CG", "CG" or "sparse factorisation"
 
     def _sparse_U(self, p):
         """Groups of observations with the same camera-side columns (one image, or an epoch and a rig
