@@ -247,9 +247,9 @@ def _cro_experiment(args) -> int:
     from pathlib import Path
 
     from .experiment import run_experiment
-    from .simulate import CROConfig
+    from .simulate import CONFIGS
 
-    cfg = CROConfig()
+    cfg = CONFIGS[args.config]
     over = {k: v for k, v in (("strips", args.strips), ("images_per_strip", args.images_per_strip),
                               ("n_points", args.points), ("seed", args.block_seed)) if v is not None}
     cfg = replace(cfg, **over)
@@ -330,6 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="base seed of the trials (default 0)")
     e.add_argument("--out", help="folder for table.csv, trials.csv and the figures fig4a..fig6b (PNG)")
     e.add_argument("--json", help="write the summary rows, per-trial rows, unknowns and config to this file")
+    e.add_argument("--config", choices=("paper", "citymapper"), default="paper",
+                   help="the block: the paper's simulated one of section 4.1 (default), or a simulated stand-in "
+                        "for its Leica CityMapper block of section 4.2 (83 mm nadir, four 156 mm obliques at 45 deg, "
+                        "460 images, 8049 tie points, 49 control points surveyed at 5 cm)")
     e.add_argument("--strips", type=int, help="strips of the block (default 8)")
     e.add_argument("--images-per-strip", type=int, help="nadir images per strip (default 10)")
     e.add_argument("--points", type=int, help="tie points (default 700)")

@@ -81,9 +81,20 @@ def run_trial(noise_px: float, seed: int, cfg: CROConfig | None = None, *, detai
                "rms_px": float(np.sqrt(np.mean(v * v))), "rrv_px": rrv(v, p.n_unknowns),
                "cp_rms_m": cp.rms_point, "cop_rms_m": cop.rms_point, "seconds": secs,
                "iterations": int(r.iterations), "converged": bool(r.converged), "unknowns": int(p.n_unknowns)}
+        ctrl = truth.meta.get("control_idx")
+        if ctrl is not None:  # section 4.2: the free network aligned onto the surveyed control points
+            al = procrustes(r.points[ctrl], truth.meta["control_xyz"])
+            row["ctrl_rms_m"] = al.rms_point
         if details:
             row["point_err"] = np.linalg.norm(cp.residuals, axis=1)
             row["cop_err"] = np.linalg.norm(cop.residuals, axis=1)
+            if ctrl is not None:
+                row["ctrl_err"] = np.linalg.norm(al.residuals, axis=1)
+                # Fig. 7b: the offset of each oblique image's COP from its epoch's nadir COP, in the
+                # frame of the control (metres)
+                C = al.s * tr.block.centres_of(r, method) @ al.R.T + al.T
+                nad = C[truth.image_camera == 0][truth.image_epoch]
+                row["cop_offset"] = np.linalg.norm(C - nad, axis=1)[truth.image_camera != 0]
         rows.append(row)
     return rows
 
@@ -258,7 +269,8 @@ class Experiment:
                "unknowns": self.unknowns, "rows": self.summary, "t_tests": self.t_tests,
                "workers": self.workers, "seconds": round(self.seconds, 3)}
         if per_trial:
-            out["trials"] = [{k: v for k, v in t.items() if k not in ("point_err", "cop_err")} for t in self.trials]
+            out["trials"] = [{k: v for k, v in t.items() if k not in ("point_err", "cop_err", "ctrl_err", "cop_offset")}
+                             for t in self.trials]
         return _finite(out)
 
     def table_csv(self) -> str:
@@ -288,6 +300,11 @@ class Experiment:
             out.append(f"{r['noise_px']:9.3f} {r['method']:>6} {r['rms_px']:8.4f} {r['rrv_px']:8.4f} "
                        f"{r['cp_rms_m']:9.4f} {r['cop_rms_m']:9.4f} {r['seconds']:6.2f} "
                        f"{r['cp_p_value']:8.2g} {r['cop_p_value']:8.2g}")
+        ct = self.t_tests.get("control_bba_vs_cro")
+        if ct:
+            out.append(f"control points at {ct['noise_px']:.2f} px ({ct['points']} points, the free networks aligned "
+                       f"onto their surveyed coordinates): RMS error BBA {ct['bba_rms_m']:.4f} m, CRO-BBA "
+                       f"{ct['cro_rms_m']:.4f} m (paired t-test p = {ct['p_value']:.2g})")
         nt = self.t_tests.get("nadir_vs_oblique_bba")
         if nt:
             out.append(f"BBA at {nt['noise_px']:.2f} px: mean COP error nadir {nt['nadir_mean_m']:.4f} m, oblique "
@@ -366,8 +383,9 @@ def run_experiment(noise=None, trials: int = 3, *, cfg: CROConfig | None = None,
         for mth in METHODS:
             rs = by[mth]
             s = {"noise_px": float(nz), "method": mth, "trials": len(rs)}
-            for key in ("rms_px", "rrv_px", "cp_rms_m", "cop_rms_m", "seconds", "iterations"):
-                s[key] = float(np.mean([r[key] for r in rs]))
+            for key in ("rms_px", "rrv_px", "cp_rms_m", "cop_rms_m", "ctrl_rms_m", "seconds", "iterations"):
+                if key in rs[0]:
+                    s[key] = float(np.mean([r[key] for r in rs]))
             s["cp_rms_m_std"] = float(np.std([r["cp_rms_m"] for r in rs], ddof=1)) if len(rs) > 1 else 0.0
             s["cop_rms_m_std"] = float(np.std([r["cop_rms_m"] for r in rs], ddof=1)) if len(rs) > 1 else 0.0
             s["converged"] = all(r["converged"] for r in rs)
@@ -380,6 +398,15 @@ def run_experiment(noise=None, trials: int = 3, *, cfg: CROConfig | None = None,
         det[mth] = {"point_err": np.mean([r["point_err"] for r in rs], axis=0),
                     "cop_err": np.mean([r["cop_err"] for r in rs], axis=0),
                     "cop_err_all": np.concatenate([r["cop_err"][None] for r in rs])}
+        if "ctrl_err" in rs[0]:
+            det[mth]["ctrl_err"] = np.mean([r["ctrl_err"] for r in rs], axis=0)
+            det[mth]["cop_offset"] = np.concatenate([r["cop_offset"] for r in rs])
+    if "ctrl_err" in det["bba"]:  # Fig. 7a: BBA's and CRO-BBA's errors at the same control points
+        a, b = det["bba"]["ctrl_err"], det["cro"]["ctrl_err"]
+        tc = stats.ttest_rel(a, b)
+        tt["control_bba_vs_cro"] = {"noise_px": float(levels[low]), "bba_rms_m": float(np.sqrt(np.mean(a * a))),
+                                    "cro_rms_m": float(np.sqrt(np.mean(b * b))), "p_value": float(tc.pvalue),
+                                    "points": int(len(a))}
     b_all, c_all = det["bba"]["cop_err_all"], det["cro"]["cop_err_all"]
     w = stats.ttest_ind(b_all[:, nadir].ravel(), b_all[:, ~nadir].ravel(), equal_var=False)
     tt["nadir_vs_oblique_bba"] = {"noise_px": float(levels[low]), "nadir_mean_m": float(b_all[:, nadir].mean()),

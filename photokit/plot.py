@@ -124,8 +124,10 @@ def cro_figures(exp, out_dir=None, *, dpi: int = 110) -> dict:
     ``4a`` RMS and ``4b`` RRV of the image residuals against the noise, ``5a`` / ``5b`` the
     object-space errors of the control points / projection centres, ``6a`` the error of every point
     at the lowest noise (sorted by decreasing ray multiplicity) and ``6b`` of every projection
-    centre (nadir images first).  Returns ``{name: Figure}``; with ``out_dir`` also writes
-    ``fig4a_rms.png`` ... ``fig6b_cop_errors.png`` there."""
+    centre (nadir images first); for a block with surveyed control (section 4.2, ``--config
+    citymapper``) also ``7a`` the errors of the control points after aligning each free network onto
+    their survey and ``7b`` the offsets of the oblique projection centres from their nadir ones.
+    Returns ``{name: Figure}``; with ``out_dir`` also writes ``fig4a_rms.png`` ... there."""
     from pathlib import Path
 
     figs = {}
@@ -179,11 +181,34 @@ def cro_figures(exp, out_dir=None, *, dpi: int = 110) -> dict:
     ax.legend()
     fig.tight_layout()
     figs["6b"] = fig
+    if "ctrl_err" in exp.details["bba"]:  # section 4.2's block: Fig. 7
+        fig, ax = plt.subplots(figsize=(7.5, 3.8))
+        for mth in ("bba", "cro"):
+            lab, col, mk = _METHOD_STYLE[mth]
+            e = exp.details[mth]["ctrl_err"]
+            ax.plot(np.arange(1, len(e) + 1), e, marker=mk, ls="-", lw=0.8, ms=4, color=col,
+                    label=f"{lab} (RMS {np.sqrt(np.mean(e * e)):.3f} m)")
+        ax.set_xlabel("control point")
+        ax.set_ylabel("object-space error [m]")
+        ax.set_title(f"Control points against their survey, {low:.2f} px")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        figs["7a"] = fig
+        fig, ax = plt.subplots(figsize=(5.2, 3.8))
+        data = [exp.details[m]["cop_offset"] for m in ("bba", "cro")]
+        ax.boxplot(data)
+        ax.set_xticks([1, 2], [_METHOD_STYLE[m][0] for m in ("bba", "cro")])
+        ax.set_ylabel("oblique COP to nadir COP [m]")
+        ax.set_title("Offsets of the oblique projection centres")
+        ax.grid(alpha=0.3, axis="y")
+        fig.tight_layout()
+        figs["7b"] = fig
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         names = {"4a": "fig4a_rms", "4b": "fig4b_rrv", "5a": "fig5a_cp", "5b": "fig5b_cop", "6a": "fig6a_point_errors",
-                 "6b": "fig6b_cop_errors"}
+                 "6b": "fig6b_cop_errors", "7a": "fig7a_control_errors", "7b": "fig7b_cop_offsets"}
         for k, f in figs.items():
             f.savefig(out / f"{names[k]}.png", dpi=dpi)
     return figs

@@ -29,7 +29,8 @@ import numpy as np
 from .rig import Rig, RigBlock, centres, compose, pose_matrix, pose_params
 from .rotation import euler_to_matrix
 
-__all__ = ["CROConfig", "cro_block", "urban_surface", "perturb", "intersect_rays", "Trial", "cro_trial"]
+__all__ = ["CROConfig", "CITYMAPPER", "CONFIGS", "cro_block", "urban_surface", "perturb", "intersect_rays", "Trial",
+           "cro_trial"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,23 @@ class CROConfig:
     sigma_rel_m: float = 0.05
     sigma_rel_deg: float = 0.05
     seed: int = 0
+    oblique_focal_mm: float | None = None  # the obliques' focal length (default: focal_mm)
+    n_control: int = 0  # tie points also surveyed as control points (section 4.2: 49)
+    sigma_control_m: float = 0.05  # their survey noise per coordinate
+
+    def __post_init__(self):
+        for name in ("strips", "images_per_strip", "width_px", "height_px", "n_points", "min_rays"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"CROConfig.{name} must be >= 1, not {getattr(self, name)!r}.")
+        for name in ("pixel_mm", "focal_mm", "flying_height"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"CROConfig.{name} must be > 0, not {getattr(self, name)!r}.")
+        if self.oblique_focal_mm is not None and not self.oblique_focal_mm > 0:
+            raise ValueError(f"CROConfig.oblique_focal_mm must be > 0 or None, not {self.oblique_focal_mm!r}.")
+        if not 0 <= self.forward_overlap < 1 or not 0 <= self.lateral_overlap < 1:
+            raise ValueError("CROConfig overlaps must be in [0, 1).")
+        if not 0 <= self.n_control <= self.n_points:
+            raise ValueError(f"CROConfig.n_control must be in [0, n_points], not {self.n_control!r}.")
 
     @property
     def f_px(self) -> float:
@@ -78,6 +96,17 @@ class CROConfig:
     @property
     def strip_spacing(self) -> float:
         return (1 - self.lateral_overlap) * self.footprint[0]
+
+
+#: Section 4.2: a Leica CityMapper-like block -- nadir camera of 83 mm and four obliques of 156 mm
+#: tilted 45 degrees (10,320 x 7,752 px CCDs; 5.2 um pixels assumed), 12 cm nadir GSD (flying height
+#: 0.12 m x 83 mm / 5.2 um = 1915 m), 80 % forward and 60 % lateral overlap, 4 strips x 23 epochs =
+#: 92 nadir + 368 oblique images, 8049 tie points of which 49 are control points surveyed at 5 cm.
+CITYMAPPER = CROConfig(strips=4, images_per_strip=23, width_px=10320, height_px=7752, pixel_mm=0.0052, focal_mm=83.0,
+                       oblique_focal_mm=156.0, oblique_deg=45.0, forward_overlap=0.80, lateral_overlap=0.60,
+                       flying_height=0.12 * 83.0 / 0.0052, n_points=8049, n_control=49, sigma_control_m=0.05)
+#: the named configurations of ``photokit cro-experiment --config``
+CONFIGS = {"paper": CROConfig(), "citymapper": CITYMAPPER}
 
 
 def urban_surface(X, Y, cfg: CROConfig = CROConfig()):
@@ -107,7 +136,10 @@ def _maltese_cross(cfg: CROConfig) -> Rig:
         c = cfg.offset_m * np.asarray(offset, float)  # the oblique centre in the nadir frame
         rel.append(np.r_[ang, -R @ c])
     k = len(rel)
-    return Rig(relative=np.array(rel), f=np.full(k, cfg.f_px), cx=np.full(k, cfg.width_px / 2),
+    f = np.full(k, cfg.f_px)
+    if cfg.oblique_focal_mm is not None:
+        f[1:] = cfg.oblique_focal_mm / cfg.pixel_mm
+    return Rig(relative=np.array(rel), f=f, cx=np.full(k, cfg.width_px / 2),
                cy=np.full(k, cfg.height_px / 2), width=np.full(k, float(cfg.width_px)),
                height=np.full(k, float(cfg.height_px)), names=("nadir", "forward", "backward", "left", "right"))
 
@@ -267,9 +299,15 @@ def cro_block(cfg: CROConfig = CROConfig()) -> RigBlock:
                          "n_points or min_rays.")
     X = cand[chosen]
     img, pt, uv = _visible_pairs(rig, g_mu, image_camera, X, cell)
+    meta = {"config": cfg, "truth_relative": rig.relative.copy(), "truth_epochs": epochs.copy()}
+    if cfg.n_control:  # surveyed control: a subset of the tie points, with survey noise (own stream)
+        rc = np.random.default_rng([cfg.seed, 4, 2])
+        ci = np.sort(rc.choice(len(X), cfg.n_control, replace=False))
+        meta["control_idx"] = ci
+        meta["control_xyz"] = X[ci] + cfg.sigma_control_m * rc.normal(size=(len(ci), 3))
     return RigBlock(rig=rig, epochs=epochs, image_epoch=image_epoch, image_camera=image_camera, points=X,
                     obs=uv, obs_image=img, obs_point=pt, sigma=1.0,
-                    meta={"config": cfg, "truth_relative": rig.relative.copy(), "truth_epochs": epochs.copy()})
+                    meta=meta)
 
 
 def perturb(g, sigma_m: float, sigma_deg: float, rng, *, as_centre: bool = True):

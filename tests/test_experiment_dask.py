@@ -60,3 +60,14 @@ def test_bad_executor_options_are_clear_errors():
         run_experiment([1.0], 1, cfg=TINY, executor="spark", progress=False)
     with pytest.raises(ValueError, match="needs executor='dask'"):
         run_experiment([1.0], 1, cfg=TINY, scheduler="tcp://localhost:8786", progress=False)
+
+
+def test_cli_options_of_the_experiment():
+    from photokit.cli import build_parser, main
+
+    a = build_parser().parse_args(["cro-experiment", "--config", "citymapper", "--executor", "dask", "--scheduler",
+                                   "tcp://h:8786", "--resume", "x"])
+    assert (a.config, a.executor, a.scheduler, a.resume) == ("citymapper", "dask", "tcp://h:8786", "x")
+    assert main(["cro-experiment", "--scheduler", "tcp://h:8786", "--quiet"]) == 1  # needs --executor dask
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["cro-experiment", "--config", "nowhere"])

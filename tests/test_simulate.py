@@ -88,3 +88,46 @@ def test_large_block_is_sparse_and_complete():
 def test_too_many_points_is_a_clear_error():
     with pytest.raises(ValueError, match="lower n_points or min_rays"):
         cro_block(CROConfig(strips=1, images_per_strip=2, n_points=500, min_rays=5))
+
+
+def test_citymapper_configuration_is_the_papers_section_4_2():
+    from photokit.simulate import CITYMAPPER, CONFIGS
+
+    assert CONFIGS["citymapper"] is CITYMAPPER and CONFIGS["paper"] == CROConfig()
+    b = cro_block(CITYMAPPER)
+    assert (b.image_camera == 0).sum() == 92 and (b.image_camera != 0).sum() == 368
+    assert b.n == 8049
+    np.testing.assert_allclose(b.rig.f, [83 / 0.0052] + [156 / 0.0052] * 4)  # own interior orientations
+    assert CITYMAPPER.flying_height / CITYMAPPER.f_px == pytest.approx(0.12)  # 12 cm nadir GSD
+    ci, xyz = b.meta["control_idx"], b.meta["control_xyz"]
+    assert len(np.unique(ci)) == 49
+    d = xyz - b.points[ci]
+    assert 0.02 < np.sqrt(np.mean(d * d)) < 0.08  # surveyed at 5 cm per coordinate
+    tilt = np.degrees(np.arccos(np.abs(np.cos(b.rig.relative[1:, 0]) * np.cos(b.rig.relative[1:, 1]))))
+    np.testing.assert_allclose(tilt, 45.0)
+
+
+@pytest.mark.parametrize("bad", [{"strips": 0}, {"focal_mm": -1.0}, {"forward_overlap": 1.0},
+                                 {"n_control": 5, "n_points": 3}, {"oblique_focal_mm": 0.0}])
+def test_bad_configurations_are_refused(bad):
+    with pytest.raises(ValueError, match="CROConfig"):
+        CROConfig(**bad)
+
+
+def test_control_point_evaluation_and_oblique_offsets():
+    from dataclasses import replace
+
+    from photokit.experiment import run_trial
+    from photokit.simulate import CITYMAPPER
+
+    cfg = replace(CITYMAPPER, strips=3, images_per_strip=8, n_points=1200, n_control=20)  # 120 images
+    rows = run_trial(1.0, 11, cfg, details=True)
+    for r in rows:
+        assert r["converged"] and 0 < r["ctrl_rms_m"] < 5.0
+        assert r["ctrl_err"].shape == (20,) and r["cop_offset"].shape == (96,)
+        np.testing.assert_allclose(np.sqrt(np.mean(r["ctrl_err"] ** 2)), r["ctrl_rms_m"])
+    bba, cro = rows
+    # CRO-BBA: one lever arm per oblique camera in every epoch; BBA: each image its own
+    per_cam = cro["cop_offset"].reshape(24, 4)
+    np.testing.assert_allclose(per_cam, per_cam[0][None].repeat(24, axis=0), rtol=1e-9)
+    assert np.ptp(bba["cop_offset"].reshape(24, 4), axis=0).min() > 1e-3
