@@ -154,9 +154,10 @@ class Structure:
     # complement applied implicitly (relative residual PCG_RTOL, at most PCG_MAXITER iterations, else
     # S is formed sparse and factorised).  Measured, one BLAS thread, whole LM adjustments: implicit CG
     # 0.10 s against 0.21-0.53 s dense at 720 columns (120 images), 0.8 s against 1.5-2.1 s at the
-    # paper's 2400, 3.4 s against 18.8 s (SuperLU) at 6000; equal at 240 columns
-    SPARSE_MIN = 600
-    PCG_MIN = 600
+    # paper's 2400, 3.4 s against 18.8 s (SuperLU) at 6000; CRO-BBA on the paper's block (504
+    # columns) 0.62-0.98 s against 0.96-1.43 s; equal at 72 and 240 columns
+    SPARSE_MIN = 300
+    PCG_MIN = 300
     PCG_RTOL = 1e-6
     PCG_MAXITER = 3000
     pcg_iterations = 0  # of the last CG solve (diagnostics)
