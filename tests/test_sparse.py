@@ -99,3 +99,19 @@ def test_conjugate_gradients_give_the_dense_step_and_adjustment(monkeypatch, tri
     np.testing.assert_allclose(dc, dc_d, rtol=1e-6, atol=1e-8 * np.abs(dc_d).max())
     np.testing.assert_allclose(dp, dp_d, rtol=1e-6, atol=1e-8 * np.abs(dp_d).max())
     np.testing.assert_allclose(lin.stationarity(), lin_d.stationarity(), rtol=1e-6)
+
+
+def test_pcg_solves_and_accepts_an_inexact_step_only_below_its_threshold():
+    from photokit.bundle.linear import _pcg
+
+    rng = np.random.default_rng(0)
+    Q = rng.normal(size=(40, 40))
+    A = Q @ Q.T + 40 * np.eye(40)
+    b = rng.normal(size=40)
+    x, k = _pcg(A, b, lambda r: r / np.diag(A), 1e-12, 200)
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9)
+    assert 0 < k <= 40 + 5
+    assert _pcg(A, b, lambda r: r, 1e-12, 2)[0] is None  # not there, nothing accepted
+    x2, _ = _pcg(A, b, lambda r: r, 1e-12, 2, accept=1.0)  # an inexact step: better than nothing
+    assert x2 is not None and np.linalg.norm(A @ x2 - b) < np.linalg.norm(b)
+    assert _pcg(-A, b, lambda r: r, 1e-12, 50)[0] is None  # negative curvature: not positive definite

@@ -166,7 +166,7 @@ def _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd):
         R[bf, pf] = r
         return (Binv @ R[:, :, None])[bf, pf, 0]
 
-    x, st.pcg_iterations = _pcg(_Op(A), b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER)
+    x, st.pcg_iterations = _pcg(_Op(A), b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, st.PCG_ACCEPT)
     if x is None:
         return None
     dc = np.zeros(st.nc)
@@ -184,9 +184,11 @@ class _Op:
         return self.fun(x)
 
 
-def _pcg(A, b, M, rtol, maxiter):
+def _pcg(A, b, M, rtol, maxiter, accept=0.0):
     """Conjugate gradients on ``A x = b`` preconditioned by ``M``: ``(x, iterations)``; ``x`` is ``None``
-    if ``A`` shows a non-positive curvature or the residual does not reach ``rtol ||b||``."""
+    if ``A`` shows a non-positive curvature, or if after ``maxiter`` iterations the residual is above
+    ``accept ||b||`` (below it, the iterate is an inexact Newton step, as Ceres's: the minimiser's gain
+    ratio judges it)."""
     x = np.zeros_like(b)
     r = b.copy()
     nb = float(np.linalg.norm(b))
@@ -210,7 +212,7 @@ def _pcg(A, b, M, rtol, maxiter):
         p *= rz_new / rz
         p += z
         rz = rz_new
-    return None, maxiter
+    return (x if np.linalg.norm(r) <= accept * nb else None), maxiter
 
 
 def _sparse_solve(A, b):
@@ -362,7 +364,7 @@ def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G):
         if len(f) >= st.PCG_MIN:  # large: conjugate gradients, the Schur-Jacobi preconditioner
             M = _block_jacobi(st, A)
             if M is not None:
-                x, st.pcg_iterations = _pcg(A, b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER)
+                x, st.pcg_iterations = _pcg(A, b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, st.PCG_ACCEPT)
         st.last_path = "CG"
         if x is None:  # smaller, or CG did not converge: a sparse factorisation
             st.last_path = "sparse factorisation"

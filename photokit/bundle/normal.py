@@ -151,15 +151,17 @@ class Structure:
     PAIRS_MAX_IMAGES = 256  # up to this many images (and no shared block): one GEMM per image pair
     # free camera-side columns from which U and the reduced system are sparse matrices, and from
     # which the reduced system is solved by preconditioned conjugate gradients with the Schur
-    # complement applied implicitly (relative residual PCG_RTOL, at most PCG_MAXITER iterations, else
-    # S is formed sparse and factorised).  Measured, one BLAS thread, whole LM adjustments: implicit CG
-    # 0.10 s against 0.21-0.53 s dense at 720 columns (120 images), 0.8 s against 1.5-2.1 s at the
-    # paper's 2400, 3.4 s against 18.8 s (SuperLU) at 6000; CRO-BBA on the paper's block (504
-    # columns) 0.62-0.98 s against 0.96-1.43 s; equal at 72 and 240 columns
+    # complement applied implicitly (relative residual PCG_RTOL, at most PCG_MAXITER iterations, an
+    # inexact step below PCG_ACCEPT there, else S is formed sparse and factorised).  Measured, one
+    # BLAS thread, whole LM adjustments: implicit CG 0.10 s against 0.21-0.53 s dense at 720 columns
+    # (120 images), 0.8 s against 1.5-2.1 s at the paper's 2400, 3.4 s against 18.8 s (SuperLU) at
+    # 6000; CRO-BBA on the paper's block (504 columns) 0.62-0.98 s against 0.96-1.43 s; equal at 72
+    # and 240 columns
     SPARSE_MIN = 300
     PCG_MIN = 300
     PCG_RTOL = 1e-6
-    PCG_MAXITER = 3000
+    PCG_MAXITER = 500  # Ceres's max_linear_solver_iterations
+    PCG_ACCEPT = 1e-2  # at the cap, a residual below this (relative) is an inexact step, else factorise
     pcg_iterations = 0  # of the last CG solve (diagnostics)
     last_path = ""  # the sparse path the last step took: "implicit CG", "CG" or "sparse factorisation"
 
