@@ -109,7 +109,7 @@ def _schur_jacobi_blocks(st, U, W, Vinv, dUd):
     return B, blk, pos
 
 
-def _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd):
+def _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd, accept):
     """ITERATIVE_SCHUR: conjugate gradients on the reduced system with the Schur complement applied
     implicitly, ``S x = U x - W (V^-1 (W' x))`` -- ``S`` is never formed, memory grows with the
     observations -- and the Schur-Jacobi preconditioner.  ``None`` if CG does not converge or a
@@ -166,7 +166,7 @@ def _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd):
         R[bf, pf] = r
         return (Binv @ R[:, :, None])[bf, pf, 0]
 
-    x, st.pcg_iterations = _pcg(_Op(A), b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, st.PCG_ACCEPT)
+    x, st.pcg_iterations = _pcg(_Op(A), b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, accept)
     if x is None:
         return None
     dc = np.zeros(st.nc)
@@ -260,7 +260,7 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
         dUd = lam * D[:st.nc]
         Vd[:, [0, 1, 2], [0, 1, 2]] += lam * D[st.nc:].reshape(-1, 3)
     if st.sparse and G is None and len(st.free_c) >= st.PCG_MIN:
-        out = _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd)
+        out = _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd, st.PCG_ACCEPT)
         if out is not None:
             st.last_path = "implicit CG"
             return out
@@ -270,7 +270,8 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
     S, b, Vinv, Y = red
     f = st.free_c
     if st.sparse:
-        return _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G)
+        # CG on the same system did not converge: straight to the factorisation
+        return _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G, cg=len(st.free_c) < st.PCG_MIN)
     if dUd is not None:
         S[np.diag_indices_from(S)] += dUd
     Sf = S if len(f) == st.nc else S[np.ix_(f, f)]
@@ -345,7 +346,7 @@ def _back_substitute(st, W, Vinv, gp, dc, G, mu):
     return dp
 
 
-def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G):
+def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G, cg=True):
     """The large-block path of :func:`schur_step`: ``S`` is a CSR matrix, factorised sparse."""
     sp = st.sp
     f = st.free_c
@@ -361,7 +362,7 @@ def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G):
     mu = None
     if G is None:
         x = None
-        if len(f) >= st.PCG_MIN:  # large: conjugate gradients, the Schur-Jacobi preconditioner
+        if cg and len(f) >= st.PCG_MIN:  # large: conjugate gradients, the Schur-Jacobi preconditioner
             M = _block_jacobi(st, A)
             if M is not None:
                 x, st.pcg_iterations = _pcg(A, b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, st.PCG_ACCEPT)

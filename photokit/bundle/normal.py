@@ -161,7 +161,11 @@ class Structure:
     PCG_MIN = 300
     PCG_RTOL = 1e-6
     PCG_MAXITER = 500  # Ceres's max_linear_solver_iterations
-    PCG_ACCEPT = 1e-2  # at the cap, a residual below this (relative) is an inexact step, else factorise
+    # at the cap, a relative residual below this is an inexact step (Ceres's forcing eta = 0.1), else
+    # factorise.  The stationarity test's solve too: on the 5000-image BBA block its s^2 from CG
+    # stopped at the cap (8.2075e-6) and from SuperLU (8.2104e-6) agree to 4e-4 -- g'x converges much
+    # faster than the residual -- where the factorisation costs 25 s and 2.4 GB more
+    PCG_ACCEPT = 0.1
     pcg_iterations = 0  # of the last CG solve (diagnostics)
     last_path = ""  # the sparse path the last step took: "implicit CG", "CG" or "sparse factorisation"
 
