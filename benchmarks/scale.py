@@ -23,22 +23,20 @@ has one thread.
 Measured (one run, 2026-12-18, two cores shared with other jobs, load average 1.4-3.9; seconds of
 the adjustment, photokit / pycolmap, and the memory increase in MB):
 
-======  ========  ===================  ===================
-images  image pts BBA s (ratio), +MB    CRO-BBA s (ratio), +MB
-======  ========  ===================  ===================
-400     12,491    1.18 / 0.49 (2.4), 29 / 40    0.81 / 0.49 (1.6), 39 / 20
-1000    37,046    3.21 / 1.78 (1.8), 87 / 127   2.17 / 0.90 (2.4), 120 / 51
-2000    80,759    8.39 / 2.69 (3.1), 179 / 65   6.03 / 3.81 (1.6), 264 / 73
-5000    218,148   23.0 / 11.2 (2.1), 451 / 139  26.2 / 14.2 (1.9), 661 / 158
-======  ========  ===================  ===================
+    images  image pts   BBA: s photokit / pycolmap (ratio), +MB   CRO-BBA: s (ratio), +MB
+       400     12,491   1.18 / 0.49 (2.4),  29 / 40             0.81 / 0.49 (1.6),  39 / 20
+      1000     37,046   3.21 / 1.78 (1.8),  87 / 127            2.17 / 0.90 (2.4), 120 / 51
+      2000     80,759   8.39 / 2.69 (3.1), 179 / 65             6.03 / 3.81 (1.6), 264 / 73
+      5000    218,148   23.0 / 11.2 (2.1), 451 / 139            26.2 / 14.2 (1.9), 661 / 158
 
 Both reach the same final cost (to 7 digits); photokit in 3 LM iterations, Ceres in 5-8.  Where it
 stands: 1.6-3.1 times pycolmap's time at every size (the target, no slower, is not met), memory
 linear in the image points (about 2-3 KB each against Ceres's 0.7-1 KB).  Why: photokit's reduced
 system is solved by conjugate gradients with the Schur complement applied implicitly (Ceres's
 ITERATIVE_SCHUR), to a relative residual of 1e-6, in up to 500 iterations (450-500 on the 5000-image
-block); Ceres uses SPARSE_SCHUR (a supernodal Cholesky, SuiteSparse) here and C++ for the
-per-observation Jacobians; photokit's CG iterations are numpy passes over the observations.
+block); Ceres runs COLMAP's automatic choice of linear solver (SPARSE_SCHUR, SuiteSparse, on the
+120-image block: read from its summary) and C++ for the per-observation Jacobians; each of
+photokit's CG iterations is a few numpy passes over the observations.
 """
 
 from __future__ import annotations
