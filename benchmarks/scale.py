@@ -31,7 +31,7 @@ the adjustment, photokit / pycolmap, and the memory increase in MB):
 
 Both reach the same final cost (to 7 digits); photokit in 3 LM iterations, Ceres in 5-8.  Where it
 stands: 1.6-3.1 times pycolmap's time at every size (the target, no slower, is not met), memory
-linear in the image points (about 2-3 KB each against Ceres's 0.7-1 KB).  Why: photokit's reduced
+linear in the image points (2.1-3.3 KB each; Ceres 0.6-0.7 KB at 5000 images).  Why: photokit's reduced
 system is solved by conjugate gradients with the Schur complement applied implicitly (Ceres's
 ITERATIVE_SCHUR), to a relative residual of 1e-6, in up to 500 iterations (450-500 on the 5000-image
 block); Ceres runs COLMAP's automatic choice of linear solver (SPARSE_SCHUR, SuiteSparse, on the
