@@ -43,7 +43,7 @@ bench: setup
 	$(PY) benchmarks/foundation.py
 	$(PY) benchmarks/bal.py
 	$(PY) benchmarks/rig.py
-	$(PY) benchmarks/scale.py --quick
+	$(PY) benchmarks/grading.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build *.egg-info release
