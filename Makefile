@@ -72,6 +72,7 @@ bench: setup
 	$(PY) benchmarks/bal.py
 	$(PY) benchmarks/rig.py
 	$(PY) benchmarks/grading.py
+	$(PY) benchmarks/scale.py --quick
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis build dist *.egg-info release docs/book/api/generated

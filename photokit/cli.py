@@ -279,14 +279,23 @@ def _cro_experiment(args) -> int:
     from pathlib import Path
 
     from .experiment import run_experiment
-    from .simulate import CROConfig
+    from .simulate import CONFIGS
 
-    cfg = CROConfig()
+    cfg = CONFIGS[args.config]
     over = {k: v for k, v in (("strips", args.strips), ("images_per_strip", args.images_per_strip),
                               ("n_points", args.points), ("seed", args.block_seed)) if v is not None}
     cfg = replace(cfg, **over)
     noise = None if args.noise is None else [float(v) for v in args.noise]
-    exp = run_experiment(noise, args.trials, cfg=cfg, seed=args.seed, workers=args.workers, progress=not args.quiet)
+    if args.scheduler and args.executor != "dask":
+        raise ValueError("--scheduler needs --executor dask.")
+    trials_dir = args.resume or (str(Path(args.out) / "trials") if args.out else None)
+    if args.resume and not Path(args.resume).is_dir():
+        raise ValueError(f"--resume {args.resume}: no such folder (the trials folder of an earlier run, "
+                         "e.g. OUT/trials).")
+    exp = run_experiment(noise, args.trials, cfg=cfg, seed=args.seed, workers=args.workers, progress=not args.quiet,
+                         executor=args.executor, scheduler=args.scheduler, trials_dir=trials_dir)
+    if trials_dir:
+        print(f"finished trials in {trials_dir}/ (--resume {trials_dir} skips them)")
     print(exp)
     if args.out:
         import matplotlib
@@ -376,11 +385,23 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="base seed of the trials (default 0)")
     e.add_argument("--out", help="folder for table.csv, trials.csv and the figures fig4a..fig6b (PNG)")
     e.add_argument("--json", help="write the summary rows, per-trial rows, unknowns and config to this file")
+    e.add_argument("--config", choices=("paper", "citymapper"), default="paper",
+                   help="the block: the paper's simulated one of section 4.1 (default), or a simulated stand-in "
+                        "for its Leica CityMapper block of section 4.2 (83 mm nadir, four 156 mm obliques at 45 deg, "
+                        "460 images, 8049 tie points, 49 control points surveyed at 5 cm)")
     e.add_argument("--strips", type=int, help="strips of the block (default 8)")
     e.add_argument("--images-per-strip", type=int, help="nadir images per strip (default 10)")
     e.add_argument("--points", type=int, help="tie points (default 700)")
     e.add_argument("--block-seed", type=int, help="seed of the simulated city and tie points (default 0)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.add_argument("--executor", choices=("process", "dask"), default="process",
+                   help="where the trials run: a local process pool (default) or Dask distributed (pip install "
+                        "'photokit[dask]'); the results are the same bits")
+    e.add_argument("--scheduler", metavar="ADDRESS",
+                   help="the Dask scheduler (tcp://host:8786); default: a LocalCluster of --workers processes")
+    e.add_argument("--resume", metavar="DIR",
+                   help="the trials folder of an earlier run (OUT/trials): its finished trials are not run again, "
+                        "new ones are added to it")
     e.set_defaults(func=_cro_experiment)
     n = sub.add_parser("new-exercise", help="create an exercise folder from a template that releases and grades")
     n.add_argument("name", help="the folder to create (its name is the exercise id)")

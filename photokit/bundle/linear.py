@@ -2,17 +2,231 @@
 
 :func:`schur_step` solves the damped normal equations by the Schur complement over the points:
 dense Cholesky of the Jacobi-scaled reduced system for small blocks, banded Cholesky after a
-reverse Cuthill-McKee ordering when that is cheaper, and the system bordered by inner constraints
-for the minimum-norm datum.  The points follow by back-substitution.
+reverse Cuthill-McKee ordering when that is cheaper, a sparse factorisation (SuperLU in a
+minimum-degree ordering, symmetric mode: a Cholesky-like LDL' without pivoting) of the reduced
+system built as a sparse matrix for large blocks (``Structure.sparse``: from ``SPARSE_MIN`` free
+camera-side columns; memory grows with the image pairs, never with ``nc^2``) or, from
+``Structure.PCG_MIN`` columns, conjugate gradients on it preconditioned by its diagonal blocks
+(Ceres's ``ITERATIVE_SCHUR`` with ``SCHUR_JACOBI``; relative residual ``PCG_RTOL``, the
+factorisation if CG does not get there), and the system bordered by inner constraints for the
+minimum-norm datum.  The points follow by back-substitution.
+
+Measured on this machine (a 1000-image, 4000-point BBA block, 6000 camera columns, the reduced
+matrix 8 % full, one BLAS thread): SuperLU 2.3 s, CHOLMOD through ``cholespy`` 4.8 s, ``qdldl``
+4.4 s, dense Cholesky 4.7 s, conjugate gradients on the implicit Schur complement with the
+Schur-Jacobi preconditioner 3.4 s (370 iterations to a relative residual of 1e-8).  SuperLU
+comes with scipy: no new dependency.  The whole adjustment of a 1000-image BBA block (6000
+columns, 1750 points; 3-4 LM iterations): SuperLU 18.8 s, CG to 1e-6 13.4 s, CG to 1e-3 9.6 s
+(the machine loaded by other jobs); the CG solve grows with the non-zeros of the reduced matrix
+times the iterations, the factorisation with its fill-in.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .normal import bordered, reduce_fast
+from .normal import bordered, diagonal, point_inverses, reduce_fast
 
 __all__ = ["schur_step"]
+
+
+def _sparse_spd_solve(A, b):
+    """``A^-1 b`` for a sparse symmetric matrix with a unit diagonal, or ``None`` if it is not positive
+    definite (SuperLU, symmetric mode: no pivoting off the diagonal, so a positive pivot throughout is
+    the Cholesky test)."""
+    from scipy.sparse.linalg import splu
+
+    try:
+        lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+    except RuntimeError:  # exactly singular
+        return None
+    if not np.all(lu.U.diagonal() > 0):
+        return None
+    return lu.solve(b)
+
+
+def _block_jacobi(st, A):
+    """The Schur-Jacobi preconditioner (Ceres's ``SCHUR_JACOBI``): the inverses of the diagonal blocks
+    of the reduced matrix ``A`` over the free camera-side columns, one block per image row or shared
+    row.  Returns ``apply(r)`` or ``None`` if a block is not positive definite."""
+    f = st.free_c
+    blk = np.where(f < st.n0, f // st.pc, st.n_img + (f - st.n0) // max(st.ps, 1))
+    ublk, bi = np.unique(blk, return_inverse=True)
+    first = np.searchsorted(bi, np.arange(len(ublk))) if np.all(np.diff(bi) >= 0) else None
+    if first is None:  # free columns are in camera-side order: blocks are contiguous
+        return None
+    pos = np.arange(len(f)) - first[bi]
+    size = int(pos.max(initial=0)) + 1
+    co = A.tocoo()
+    same = bi[co.row] == bi[co.col]
+    B = np.zeros((len(ublk), size, size))
+    B[bi[co.row[same]], pos[co.row[same]], pos[co.col[same]]] = co.data[same]
+    pad = np.ones((len(ublk), size), bool)
+    pad[bi, pos] = False
+    B[pad.nonzero()[0], pad.nonzero()[1], pad.nonzero()[1]] = 1.0  # blocks smaller than the largest
+    try:
+        L = np.linalg.cholesky(B)
+    except np.linalg.LinAlgError:
+        return None
+    Binv = np.linalg.inv(L)
+    Binv = np.swapaxes(Binv, 1, 2) @ Binv
+
+    def apply(r):
+        R = np.zeros((len(ublk), size))
+        R[bi, pos] = r
+        return (Binv @ R[:, :, None])[bi, pos, 0]
+
+    return apply
+
+
+def _schur_jacobi_blocks(st, U, W, Vinv, dUd):
+    """The diagonal blocks of ``S = U - W V^-1 W'`` (one per image row and per shared row) without
+    forming ``S``: ``W`` summed per (point, block) -- the observations of one point that share a
+    block (the images of an epoch, the images of a rig camera) couple within it.  Returns
+    ``(blocks (nb, b, b), block of each column, position in its block)``."""
+    nc, pc, ps = st.nc, st.pc, st.ps
+    col = np.arange(nc)
+    blk = np.where(col < st.n0, col // pc, st.n_img + (col - st.n0) // max(ps, 1))
+    pos = np.where(col < st.n0, col % pc, (col - st.n0) % max(ps, 1))
+    nb, size = st.n_img + ((nc - st.n0) // ps if ps else 0), max(pc, ps)
+    B = np.zeros((nb, size, size))
+    co = U.tocoo()
+    same = blk[co.row] == blk[co.col]
+    np.add.at(B, (blk[co.row[same]], pos[co.row[same]], pos[co.col[same]]), co.data[same])
+    if dUd is not None:
+        B[blk, pos, pos] += dUd
+    for lo, hi in ((0, pc), (pc, pc + ps)) if ps else ((0, pc),):
+        cb = blk[st.o_cols[:, lo]]  # the block of this part of each observation
+        key = st.o_pt.astype(np.int64) * nb + cb
+        uk, inv = np.unique(key, return_inverse=True)
+        Wk = np.zeros((len(uk), hi - lo, 3))
+        np.add.at(Wk, inv, W[:, lo:hi, :])
+        pk = uk // nb
+        C = Wk @ Vinv[pk] @ np.swapaxes(Wk, 1, 2)
+        Bv = B[:, :hi - lo, :hi - lo]  # a view: the blocks of this kind are hi - lo wide
+        np.subtract.at(Bv, uk % nb, C)
+    return B, blk, pos
+
+
+def _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd, accept):
+    """ITERATIVE_SCHUR: conjugate gradients on the reduced system with the Schur complement applied
+    implicitly, ``S x = U x - W (V^-1 (W' x))`` -- ``S`` is never formed, memory grows with the
+    observations -- and the Schur-Jacobi preconditioner.  ``None`` if CG does not converge or a
+    block is not positive definite (the caller then forms and factorises ``S``)."""
+    Vinv = point_inverses(st, Vd)
+    if Vinv is None:
+        return None
+    f = st.free_c
+    Ws = st.sparse_W(W)
+    WsT = Ws.T.tocsr()
+    Y = W @ Vinv[st.o_pt]
+    yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]
+    b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc)
+    B, blk, pos = _schur_jacobi_blocks(st, U, W, Vinv, dUd)
+    dfull = B[blk, pos, pos]
+    d = np.sqrt(dfull[f])
+    if not np.all(d > 0):
+        return None
+    # the free columns, Jacobi-scaled; a fixed column of a block is an identity row and column
+    fixed = np.ones(st.nc, bool)
+    fixed[f] = False
+    B[blk[fixed], pos[fixed], :] = 0.0
+    B[blk[fixed], :, pos[fixed]] = 0.0
+    B[blk[fixed], pos[fixed], pos[fixed]] = 1.0
+    sc = np.ones(B.shape[:2])  # the Jacobi scale of each block entry (1 for fixed and padding)
+    sc[blk[f], pos[f]] = d
+    B = B / sc[:, :, None] / sc[:, None, :]
+    used = np.zeros(B.shape[:2], bool)
+    used[blk, pos] = True
+    ub, up = (~used).nonzero()  # padding of blocks narrower than the widest: identity
+    B[ub, up, :] = 0.0
+    B[ub, :, up] = 0.0
+    B[ub, up, up] = 1.0
+    try:
+        L = np.linalg.cholesky(B)
+    except np.linalg.LinAlgError:
+        return None
+    Li = np.linalg.inv(L)
+    Binv = np.swapaxes(Li, 1, 2) @ Li
+    bf, pf = blk[f], pos[f]
+    nbk = B.shape[0]
+    dU = np.zeros(st.nc) if dUd is None else dUd
+    n3 = 3 * st.n_pt
+
+    def A(x):
+        xf = np.zeros(st.nc)
+        xf[f] = x / d
+        z = (WsT @ xf).reshape(-1, 3)
+        y = (Vinv @ z[:, :, None]).reshape(n3)
+        return (U @ xf + dU * xf - Ws @ y)[f] / d
+
+    def M(r):
+        R = np.zeros((nbk, B.shape[1]))
+        R[bf, pf] = r
+        return (Binv @ R[:, :, None])[bf, pf, 0]
+
+    x, st.pcg_iterations = _pcg(_Op(A), b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, accept)
+    if x is None:
+        return None
+    dc = np.zeros(st.nc)
+    dc[f] = x / d
+    return (dc, _back_substitute(st, W, Vinv, gp, dc, None, None), None), ""
+
+
+class _Op:
+    """``A @ x`` for a function."""
+
+    def __init__(self, fun):
+        self.fun = fun
+
+    def __matmul__(self, x):
+        return self.fun(x)
+
+
+def _pcg(A, b, M, rtol, maxiter, accept=0.0):
+    """Conjugate gradients on ``A x = b`` preconditioned by ``M``: ``(x, iterations)``; ``x`` is ``None``
+    if ``A`` shows a non-positive curvature, or if after ``maxiter`` iterations the residual is above
+    ``accept ||b||`` (below it, the iterate is an inexact Newton step, as Ceres's: the minimiser's gain
+    ratio judges it)."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    nb = float(np.linalg.norm(b))
+    if nb == 0:
+        return x, 0
+    z = M(r)
+    p = z.copy()
+    rz = float(r @ z)
+    for k in range(1, maxiter + 1):
+        Ap = A @ p
+        pAp = float(p @ Ap)
+        if not pAp > 0:
+            return None, k
+        a = rz / pAp
+        x += a * p
+        r -= a * Ap
+        if np.linalg.norm(r) <= rtol * nb:
+            return x, k
+        z = M(r)
+        rz_new = float(r @ z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return (x if np.linalg.norm(r) <= accept * nb else None), maxiter
+
+
+def _sparse_solve(A, b):
+    """``A^-1 b`` for a sparse indefinite matrix (the bordered system), ``None`` if singular."""
+    from scipy.sparse.linalg import splu
+
+    try:
+        lu = splu(A.tocsc())
+    except RuntimeError:
+        return None
+    x = lu.solve(b)
+    if not np.all(np.isfinite(x)) or np.linalg.norm(A @ x - b) > 1e-8 * max(np.linalg.norm(b), 1e-300):
+        return None
+    return x
 
 
 def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
@@ -41,18 +255,25 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
     dUd = None
     if lam > 0:
         if D is None:
-            D = np.r_[np.diag(U), np.diagonal(V, axis1=1, axis2=2).ravel()]
+            D = np.r_[diagonal(U), np.diagonal(V, axis1=1, axis2=2).ravel()]
         D = np.asarray(D, float)
         dUd = lam * D[:st.nc]
         Vd[:, [0, 1, 2], [0, 1, 2]] += lam * D[st.nc:].reshape(-1, 3)
+    if st.sparse and G is None and len(st.free_c) >= st.PCG_MIN:
+        out = _implicit_pcg_step(st, U, gc, Vd, gp, W, dUd, st.PCG_ACCEPT)
+        if out is not None:
+            st.last_path = "implicit CG"
+            return out
     red = reduce_fast(st, U, Vd, W, gc, gp)
     if red is None:
         return None, "a point is not determined (its 3x3 normal block is singular: fewer than two rays?)"
     S, b, Vinv, Y = red
+    f = st.free_c
+    if st.sparse:
+        # CG on the same system did not converge: straight to the factorisation
+        return _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G, cg=len(st.free_c) < st.PCG_MIN)
     if dUd is not None:
         S[np.diag_indices_from(S)] += dUd
-    free = st.free_pt
-    f = st.free_c
     Sf = S if len(f) == st.nc else S[np.ix_(f, f)]
     # Jacobi scaling: camera parameters differ by many orders of magnitude (f ~ 1e3 next to k2 ~ 1e-7)
     d = np.sqrt(np.diag(Sf))
@@ -109,6 +330,11 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
                 return None, "the reduced camera system bordered by the inner constraints is singular"
         dc[f] = sol[:nf]
         mu = sol[nf:]
+    return (dc, _back_substitute(st, W, Vinv, gp, dc, G, mu), Sf), ""
+
+
+def _back_substitute(st, W, Vinv, gp, dc, G, mu):
+    """The points' step ``V^-1 (g_p - W' dc [- G mu])``."""
     wd = (np.swapaxes(W, 1, 2) @ dc[st.o_cols][:, :, None])[:, :, 0]  # (m, 3): W_o' dc
     t = np.zeros((st.n_pt, 3))
     np.add.at(t, st.o_pt, wd)
@@ -116,5 +342,47 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
     if mu is not None:
         rhs = rhs - G @ mu
     dp = (Vinv @ rhs[:, :, None])[:, :, 0]
-    dp[~free] = 0.0
-    return (dc, dp, Sf), ""
+    dp[~st.free_pt] = 0.0
+    return dp
+
+
+def _sparse_step(st, S, b, Vinv, Y, W, gp, dUd, G, cg=True):
+    """The large-block path of :func:`schur_step`: ``S`` is a CSR matrix, factorised sparse."""
+    sp = st.sp
+    f = st.free_c
+    if dUd is not None:
+        S = S + sp.diags(dUd, format="csr")
+    Sf = S if len(f) == st.nc else S[f][:, f]
+    d = np.sqrt(Sf.diagonal())
+    if not np.all(d > 0):
+        return None, "the reduced camera system is not positive definite"
+    Di = sp.diags(1.0 / d)
+    A = Di @ Sf @ Di
+    dc = np.zeros(st.nc)
+    mu = None
+    if G is None:
+        x = None
+        if cg and len(f) >= st.PCG_MIN:  # large: conjugate gradients, the Schur-Jacobi preconditioner
+            M = _block_jacobi(st, A)
+            if M is not None:
+                x, st.pcg_iterations = _pcg(A, b[f] / d, M, st.PCG_RTOL, st.PCG_MAXITER, st.PCG_ACCEPT)
+        st.last_path = "CG"
+        if x is None:  # smaller, or CG did not converge: a sparse factorisation
+            st.last_path = "sparse factorisation"
+            x = _sparse_spd_solve(A, b[f] / d)
+        if x is None:
+            return None, "the reduced camera system is not positive definite"
+        dc[f] = x / d
+    else:
+        E, H = bordered(st, Y, Vinv, G)
+        dmu = np.einsum("nki,nkl,nl->i", G, Vinv, gp)
+        dh = np.sqrt(np.abs(np.diag(H)))
+        dh[dh == 0] = 1.0
+        Ef = (E[f] / d[:, None]) / dh[None, :]
+        K = sp.bmat([[A, sp.csr_matrix(-Ef)], [sp.csr_matrix(-Ef.T), sp.csr_matrix(-H / np.outer(dh, dh))]])
+        sol = _sparse_solve(K, np.r_[b[f] / d, -dmu / dh])
+        if sol is None:
+            return None, "the reduced camera system bordered by the inner constraints is singular"
+        dc[f] = sol[:len(f)] / d
+        mu = sol[len(f):] / dh
+    return (dc, _back_substitute(st, W, Vinv, gp, dc, G, mu), None), ""
