@@ -440,12 +440,15 @@ def reduce_fast(st, U, V, W, gc, gp):
     Vinv = point_inverses(st, V)
     if Vinv is None:
         return None
-    Y = W @ Vinv[st.o_pt]  # (m, q, 3)
     if st.use_pairs:
         # one GEMM per camera pair: block(ca, cb) = [Y_a ...] [W_b ...]' over its observation pairs
-        # rows 3o + k hold column k of Y_o (resp. W_o): gathering the pairs is a contiguous row gather
-        Yr = np.ascontiguousarray(np.swapaxes(Y, 1, 2)).reshape(-1, st.pc)  # (3m, pc)
-        Wr = np.ascontiguousarray(np.swapaxes(W, 1, 2)).reshape(-1, st.pc)
+        # rows 3o + k hold column k of Y_o (resp. W_o): gathering the pairs is a contiguous row gather.
+        # Y' = V^-1 W' is formed in that layout directly (V^-1 symmetric); Y is its transposed view
+        Wr3 = np.ascontiguousarray(np.swapaxes(W, 1, 2))  # (m, 3, pc)
+        YT = Vinv[st.o_pt] @ Wr3
+        Y = np.swapaxes(YT, 1, 2)  # (m, q, 3)
+        Yr = YT.reshape(-1, st.pc)  # (3m, pc)
+        Wr = Wr3.reshape(-1, st.pc)
         Ya = np.take(Yr, st.pair_cols_a, axis=0)  # (3 * pairs, pc), pairs sorted by camera pair
         Wb = np.take(Wr, st.pair_cols_b, axis=0)
         S = U.copy()
@@ -464,8 +467,10 @@ def reduce_fast(st, U, V, W, gc, gp):
             if ca != cb:
                 S[cb:cb + pc, ca:ca + pc] -= B.T
     elif st.sparse:  # a CSR matrix: memory grows with the image pairs, not with nc^2
+        Y = W @ Vinv[st.o_pt]  # (m, q, 3)
         S = (U - st.sparse_W(Y) @ st.sparse_W(W).T).tocsr()
     else:
+        Y = W @ Vinv[st.o_pt]
         S = U - (st.sparse_W(Y) @ st.sparse_W(W).T).toarray()
     yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, q)
     b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc).astype(float, copy=False)
