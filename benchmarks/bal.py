@@ -84,7 +84,7 @@ def pycolmap_ba(problem, threads=2):  # pragma: no cover -- optional peer
         import pycolmap
     except ImportError:
         return None
-    from _colmap import add_tracks, ceres_options
+    from _colmap import add_tracks, adjust, ceres_options
 
     from photokit.rotation import matrix_to_rotvec, rotvec_to_matrix
 
@@ -107,10 +107,7 @@ def pycolmap_ba(problem, threads=2):  # pragma: no cover -- optional peer
     opts.refine_principal_point = False
     opts.print_summary = False
     ceres_options(pycolmap, opts, threads)
-    t = time.perf_counter()
-    summary = pycolmap.bundle_adjustment(rec, opts)
-    dt = time.perf_counter() - t
-    its = _iterations(summary)
+    dt, its, _ = adjust(pycolmap, rec, opts)
     cams, pts = problem.cameras.copy(), problem.points.copy()
     for i in range(len(cams)):
         im = rec.image(i + 1)
@@ -124,14 +121,6 @@ def pycolmap_ba(problem, threads=2):  # pragma: no cover -- optional peer
     z = np.einsum("nij,nj->ni", R, pts[problem.pt_idx])[:, 2] + cams[problem.cam_idx, 5]
     behind = int(np.unique(problem.pt_idx[z > 0]).size)  # BAL's cameras look along -z
     return dt, cost(problem, cams, pts), behind, its
-
-
-def _iterations(summary):
-    for name in ("num_successful_steps", "iterations"):
-        v = getattr(summary, name, None)
-        if v is not None:
-            return v if isinstance(v, int) else len(v)
-    return None
 
 
 RULE = {"ftol": 1e-6, "xtol": 1e-8, "gtol": 1e-10}  # Ceres's default stopping rule
