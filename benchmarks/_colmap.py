@@ -60,3 +60,17 @@ def adjust(pycolmap, rec, opts):
     dt = time.perf_counter() - t
     cs = getattr(s, "ceres_summary", s)
     return dt, int(cs.num_successful_steps), str(cs.message)
+
+
+def ba_options(pycolmap, threads, *, intrinsics=False, **refine):
+    """pycolmap's bundle-adjustment options for a benchmark: the interior orientation refined or not
+    (focal length and extra parameters; never the principal point), other ``refine_*`` flags as given,
+    no printout, and Ceres set by :func:`ceres_options`."""
+    opts = pycolmap.BundleAdjustmentOptions()
+    opts.refine_focal_length = intrinsics
+    opts.refine_extra_params = intrinsics
+    opts.refine_principal_point = False
+    for k, v in refine.items():
+        setattr(opts, f"refine_{k}", v)
+    opts.print_summary = False
+    return ceres_options(pycolmap, opts, threads)

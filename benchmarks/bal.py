@@ -84,7 +84,7 @@ def pycolmap_ba(problem, threads=2):  # pragma: no cover -- optional peer
         import pycolmap
     except ImportError:
         return None
-    from _colmap import add_tracks, adjust, ceres_options
+    from _colmap import add_tracks, adjust, ba_options
 
     from photokit.rotation import matrix_to_rotvec, rotvec_to_matrix
 
@@ -101,12 +101,7 @@ def pycolmap_ba(problem, threads=2):  # pragma: no cover -- optional peer
         rec.add_image_with_trivial_frame(img, pycolmap.Rigid3d(np.hstack([_D @ rotvec_to_matrix(c[:3]),
                                                                           (_D @ c[3:6])[:, None]])))
     add_tracks(pycolmap, rec, problem.cam_idx, problem.pt_idx, kp_index, problem.points)
-    opts = pycolmap.BundleAdjustmentOptions()
-    opts.refine_focal_length = True
-    opts.refine_extra_params = True
-    opts.refine_principal_point = False
-    opts.print_summary = False
-    ceres_options(pycolmap, opts, threads)
+    opts = ba_options(pycolmap, threads, intrinsics=True)
     dt, its, _ = adjust(pycolmap, rec, opts)
     cams, pts = problem.cameras.copy(), problem.points.copy()
     for i in range(len(cams)):

@@ -56,7 +56,7 @@ def pycolmap_rig_ba(block, threads=2, adjust=None):  # pragma: no cover -- optio
         import pycolmap
     except ImportError:
         return None
-    from _colmap import add_tracks, ceres_options, keypoint_indices
+    from _colmap import add_tracks, ba_options, keypoint_indices
 
     rig_ = block.rig
     rec = pycolmap.Reconstruction()
@@ -88,14 +88,7 @@ def pycolmap_rig_ba(block, threads=2, adjust=None):  # pragma: no cover -- optio
     for e in range(block.m):
         rec.register_frame(e + 1)
     add_tracks(pycolmap, rec, block.obs_image, block.obs_point, kp_index, block.points)
-    opts = pycolmap.BundleAdjustmentOptions()
-    opts.refine_focal_length = False
-    opts.refine_principal_point = False
-    opts.refine_extra_params = False
-    opts.refine_sensor_from_rig = True
-    opts.refine_rig_from_world = True
-    opts.print_summary = False
-    ceres_options(pycolmap, opts, threads)
+    opts = ba_options(pycolmap, threads, sensor_from_rig=True, rig_from_world=True)
     its = None
     if adjust is not None:
         dt, its, _ = adjust(pycolmap, rec, opts)

@@ -80,7 +80,7 @@ def _config(size):
 def pycolmap_bba(block, threads):  # pragma: no cover -- optional peer
     """pycolmap's bundle adjuster with one pose per image (each image its own trivial frame)."""
     import pycolmap
-    from _colmap import add_tracks, adjust, ceres_options, keypoint_indices
+    from _colmap import add_tracks, adjust, ba_options, keypoint_indices
 
     from photokit.rig import pose_matrix, pose_params
 
@@ -100,12 +100,7 @@ def pycolmap_bba(block, threads):  # pragma: no cover -- optional peer
                              image_id=i + 1)
         rec.add_image_with_trivial_frame(img, pycolmap.Rigid3d(np.hstack([R[i], t[i][:, None]])))
     add_tracks(pycolmap, rec, block.obs_image, block.obs_point, kp, block.points)
-    opts = pycolmap.BundleAdjustmentOptions()
-    opts.refine_focal_length = False
-    opts.refine_principal_point = False
-    opts.refine_extra_params = False
-    opts.print_summary = False
-    ceres_options(pycolmap, opts, threads)
+    opts = ba_options(pycolmap, threads)
     dt, its, _ = adjust(pycolmap, rec, opts)
     cams = g.copy()
     for i in range(n_img):
