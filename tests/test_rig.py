@@ -285,7 +285,21 @@ def test_banded_cholesky_after_rcm_equals_the_dense_factorisation(monkeypatch):
     monkeypatch.setattr(_Structure, "BAND_MAX_WORK", 10.0)
     assert _Structure(p).band is not None
     banded = solve(p, method="lm", lambda0=1e-7)
-    assert banded.iterations == dense.iterations
+    # the same step from the same normal equations (the direct check), and the same solution; how many
+    # iterations the last, rounding-level decreases take may differ by one between the factorisations
+    from photokit.bundle.linear import schur_step
+    from photokit.bundle.normal import assemble
+
+    st_band = _Structure(p)
+    blocks = assemble(p, st_band, p.cameras, p.points, p.shared)[1:]
+    band_step = schur_step(p, st_band, *blocks, 1e-3)[0]
+    monkeypatch.setattr(_Structure, "PAIRS_MAX_IMAGES", 256)
+    st_dense = _Structure(p)
+    assert st_dense.use_pairs and st_dense.band is None
+    dense_step = schur_step(p, st_dense, *assemble(p, st_dense, p.cameras, p.points, p.shared)[1:], 1e-3)[0]
+    for a, b in zip(band_step[:2], dense_step[:2], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-12 * np.abs(b).max())
+    assert banded.converged and dense.converged and abs(banded.iterations - dense.iterations) <= 1
     np.testing.assert_allclose(banded.final_cost, dense.final_cost, rtol=1e-12)
     from photokit.similarity import procrustes
 

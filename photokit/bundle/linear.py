@@ -335,10 +335,19 @@ def schur_step(p, st, U, gc, V, gp, W, lam, D=None, G=None):
 
 def _back_substitute(st, W, Vinv, gp, dc, G, mu):
     """The points' step ``V^-1 (g_p - W' dc [- G mu])``."""
-    wd = (np.swapaxes(W, 1, 2) @ dc[st.o_cols][:, :, None])[:, :, 0]  # (m, 3): W_o' dc
-    t = np.zeros((st.n_pt, 3))
-    np.add.at(t, st.o_pt, wd)
-    rhs = gp - t
+    WT = np.swapaxes(W, 1, 2)  # (m, 3, q)
+    if st.use_pairs and st.self_bounds is not None:  # observations sorted by image: one GEMV each
+        Wr = WT.reshape(-1, st.pc)
+        wd = np.empty(len(Wr))
+        sb, pc = st.self_bounds, st.pc
+        for c in range(st.n_img):
+            wd[sb[c]:sb[c + 1]] = Wr[sb[c]:sb[c + 1]] @ dc[c * pc:(c + 1) * pc]
+        wd = wd.reshape(-1, 3)
+    else:
+        wd = np.einsum("mkj,mj->mk", WT, dc[st.o_cols])  # (m, 3): W_o' dc
+    rhs = gp.copy()
+    for k in range(3):
+        rhs[:, k] -= np.bincount(st.o_pt, weights=wd[:, k], minlength=st.n_pt)
     if mu is not None:
         rhs = rhs - G @ mu
     dp = (Vinv @ rhs[:, :, None])[:, :, 0]

@@ -260,41 +260,65 @@ class BALModel:
         J_cam : (N, 2, 9) ndarray or None
         J_X : (N, 2, 3) ndarray or None
         """
-        table = cam
-        Rt = rotvec_to_matrix(table[:, 0:3])
-        if index is None:
-            R, rows = Rt, table
-        else:
-            R, rows = Rt[index], table[index]
-        t, f, k1, k2 = rows[:, 3:6], rows[:, 6], rows[:, 7], rows[:, 8]
-        P = np.einsum("nij,nj->ni", R, X) + t
-        iz = 1.0 / P[:, 2]
-        p = -P[:, :2] * iz[:, None]
-        q = p[:, 0] ** 2 + p[:, 1] ** 2
-        r = 1.0 + k1 * q + k2 * q * q
-        uv = (f * r)[:, None] * p
+        # Written component by component: every quantity is one contiguous array over the observations
+        # (the per-camera values -- R, t, f, k1, k2 and the right Jacobian of the rotation -- gathered
+        # once), so each line is one vectorised pass; batched 2x3 matrix products would pay a call per
+        # observation.
+        table = np.asarray(cam, float)
+        X = np.asarray(X, float)
+        nc, n = len(table), len(X)
+        k = 24 if jacobians else 15
+        T = np.empty((k, nc))  # per camera: R (row-major), t, f, k1, k2 [, J_r (row-major)]
+        T[0:9] = rotvec_to_matrix(table[:, 0:3]).reshape(nc, 9).T
+        T[9:15] = table[:, 3:9].T
+        if jacobians:
+            T[15:24] = _right_jacobian(table[:, 0:3]).reshape(nc, 9).T
+        G = T if index is None else np.take(T, index, axis=1)  # (k, n)
+        R00, R01, R02, R10, R11, R12, R20, R21, R22, t0, t1, t2, f, k1, k2 = G[:15]
+        x0, x1, x2 = np.ascontiguousarray(X.T)
+        P0 = R00 * x0 + R01 * x1 + R02 * x2 + t0  # P = R X + t
+        P1 = R10 * x0 + R11 * x1 + R12 * x2 + t1
+        P2 = R20 * x0 + R21 * x1 + R22 * x2 + t2
+        iz = -1.0 / P2
+        p0, p1 = P0 * iz, P1 * iz  # p = -P[:2] / P[2]
+        q = p0 * p0 + p1 * p1
+        r = 1.0 + q * (k1 + k2 * q)
+        fr = f * r
+        uv = np.empty((n, 2))
+        uv[:, 0], uv[:, 1] = fr * p0, fr * p1
         if not jacobians:
             return uv, None, None
-        n = len(X)
-        # d uv / d p = f (r I + 2 r'(q) p p'), written out (2x2 symmetric)
+        # d uv / d p = f (r I + 2 r'(q) p p') = [[D00, D01], [D01, D11]]
         a = 2.0 * f * (k1 + 2.0 * k2 * q)
-        fr = f * r
-        D00, D11, D01 = fr + a * p[:, 0] ** 2, fr + a * p[:, 1] ** 2, a * p[:, 0] * p[:, 1]
-        # DP = d uv / d P = (d uv / d p) (d p / d P), d p / d P = -(1/z) [[1, 0, p0], [0, 1, p1]]
-        DP = np.empty((n, 2, 3))
-        DP[:, 0, 0], DP[:, 0, 1], DP[:, 1, 1] = -D00 * iz, -D01 * iz, -D11 * iz
-        DP[:, 1, 0] = DP[:, 0, 1]
-        DP[:, 0, 2] = -(D00 * p[:, 0] + D01 * p[:, 1]) * iz
-        DP[:, 1, 2] = -(D01 * p[:, 0] + D11 * p[:, 1]) * iz
-        JX = DP @ R
-        Jr = _right_jacobian(table[:, 0:3])
-        Jc = np.empty((n, 2, 9))
-        # DP d(RX)/dw = -DP R [X]x J_r; the rows a' [X]x of JX [X]x are the cross products a x X
-        Jc[:, :, 0:3] = -(np.cross(JX, X[:, None, :]) @ (Jr if index is None else Jr[index]))
-        Jc[:, :, 3:6] = DP
-        Jc[:, :, 6] = r[:, None] * p
-        Jc[:, :, 7] = (f * q)[:, None] * p
-        Jc[:, :, 8] = (f * q * q)[:, None] * p
+        ap0 = a * p0
+        D00, D11, D01 = fr + ap0 * p0, fr + a * p1 * p1, ap0 * p1
+        # rows 0-8, 9-17: d uv_i / d (w, t, f, k1, k2); rows 18-23: d uv_i / d X
+        out = np.empty((24, n))
+        # DP = d uv / d P = (d uv / d p)(d p / d P), d p / d P = (-1/z) [[1, 0, p0], [0, 1, p1]];
+        # d P / d t = I, so these are also the translation columns 3-5
+        np.multiply(D00, iz, out=out[3])
+        np.multiply(D01, iz, out=out[4])
+        out[12] = out[4]
+        np.multiply(D11, iz, out=out[13])
+        out[5] = out[3] * p0 + out[4] * p1
+        out[14] = out[12] * p0 + out[13] * p1
+        J = G[15:24]
+        fq = f * q
+        for i, pi in ((0, p0), (1, p1)):
+            b, d0, d1, d2 = 9 * i, out[9 * i + 3], out[9 * i + 4], out[9 * i + 5]
+            j0, j1, j2 = out[18 + 3 * i], out[19 + 3 * i], out[20 + 3 * i]
+            j0[:] = d0 * R00 + d1 * R10 + d2 * R20  # d uv_i / d X = DP_i R
+            j1[:] = d0 * R01 + d1 * R11 + d2 * R21
+            j2[:] = d0 * R02 + d1 * R12 + d2 * R22
+            # d uv_i / d w = DP_i d(RX)/dw = -DP_i R [X]x J_r = -(JX_i x X)' J_r
+            c0, c1, c2 = j1 * x2 - j2 * x1, j2 * x0 - j0 * x2, j0 * x1 - j1 * x0
+            for j in range(3):
+                out[b + j] = -(c0 * J[j] + c1 * J[3 + j] + c2 * J[6 + j])
+            np.multiply(r, pi, out=out[b + 6])  # d / d f
+            np.multiply(fq, pi, out=out[b + 7])  # d / d k1
+            np.multiply(out[b + 7], q, out=out[b + 8])  # d / d k2
+        Jc = np.ascontiguousarray(out[:18].T).reshape(n, 2, 9)
+        JX = np.ascontiguousarray(out[18:].T).reshape(n, 2, 3)
         return uv, Jc, JX
 
     def centres(self, params, shared=None, *, index=None, shared_index=None) -> np.ndarray:

@@ -109,8 +109,6 @@ class Structure:
             self._sparse_U(p)
         else:  # U scatter indices
             self.U_flat = (cols[:, :, None] * self.nc + cols[:, None, :]).ravel()
-        self.V_flat = ((p.pt_idx[:, None, None] * 9) + np.arange(9).reshape(1, 3, 3)).ravel()
-        self.gp_flat = ((p.pt_idx[:, None] * 3) + np.arange(3)[None, :]).ravel()
 
     def _pairs(self, p, n_img):
         # observation pairs sharing a (free) point, grouped by their camera pair: the off-diagonal
@@ -304,19 +302,19 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         U = U.reshape(st.nc, st.nc)
         gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc).astype(float,
                                                                                                          copy=False)
-    if st.all_free_pt:
-        JXm, rm, Vf, gf = JX, r, st.V_flat, st.gp_flat
-    else:
-        m = st.obs_free_pt
-        JXm, rm = JX[m], r[m]
-        Vf, gf = st.V_flat.reshape(-1, 9)[m].ravel(), st.gp_flat.reshape(-1, 3)[m].ravel()
-    # two image coordinates: J'J and J'r written out (faster than batched matmul on these shapes);
-    # np.bincount of no observations is int64 (every point fixed, a set of resections)
-    a0, a1 = JXm[:, 0, :], JXm[:, 1, :]
-    VV = a0[:, :, None] * a0[:, None, :] + a1[:, :, None] * a1[:, None, :]
-    V = np.bincount(Vf, weights=VV.ravel(), minlength=9 * st.n_pt).astype(float).reshape(st.n_pt, 3, 3)
-    gg = a0 * rm[:, 0, None] + a1 * rm[:, 1, None]
-    gp = np.bincount(gf, weights=gg.ravel(), minlength=3 * st.n_pt).astype(float).reshape(st.n_pt, 3)
+    # the point blocks V = sum J_X'J_X and g_p = sum J_X'r over each point's observations: one
+    # bincount per distinct entry (6 of V, 3 of g_p) over contiguous component arrays -- faster than
+    # one bincount over all 9 entries of every block
+    JXm, rm = (JX, r) if st.all_free_pt else (JX[st.o], r[st.o])
+    a = np.ascontiguousarray(JXm.reshape(-1, 6).T)  # rows: d uv_0 / d X (3), d uv_1 / d X (3)
+    r0, r1 = np.ascontiguousarray(rm.T)
+    n_pt, pts = st.n_pt, st.o_pt
+    V = np.empty((n_pt, 3, 3))
+    gp = np.empty((n_pt, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            V[:, i, j] = V[:, j, i] = np.bincount(pts, weights=a[i] * a[j] + a[3 + i] * a[3 + j], minlength=n_pt)
+        gp[:, i] = np.bincount(pts, weights=a[i] * r0 + a[3 + i] * r1, minlength=n_pt)
     if len(p.prior_points):
         w = 1.0 / p.prior_sigma**2
         idx = p.prior_points
@@ -341,7 +339,10 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         gc[d] += w * (p.prior_shared - shared).ravel()
     if st.sparse:
         U = st.sparse_U(Ublocks, U)
-    W = JcT @ JX if st.all_free_pt else JcT[st.o] @ JX[st.o]  # (m, q, 3)
+    # W (m, q, 3) per observation of a free point, formed as W' = J_X' J_c (m, 3, q): that layout is
+    # the one the reduction gathers rows from, and W is its transposed view
+    JXT = np.swapaxes(JX, 1, 2)
+    W = np.swapaxes(JXT @ Jc if st.all_free_pt else JXT[st.o] @ Jc[st.o], 1, 2)
     return r, U, gc, V, gp, W
 
 
@@ -472,6 +473,14 @@ def reduce_fast(st, U, V, W, gc, gp):
     else:
         Y = W @ Vinv[st.o_pt]
         S = U - (st.sparse_W(Y) @ st.sparse_W(W).T).toarray()
+    if st.use_pairs and st.self_bounds is not None:  # b_c = g_c - sum_o Y_o g_p(o), one GEMV per image
+        b = gc.copy()
+        gpo = gp[st.o_pt].ravel()
+        sb, pc = st.self_bounds, st.pc
+        for c in range(st.n_img):
+            if sb[c + 1] > sb[c]:
+                b[c * pc:(c + 1) * pc] -= Yr[sb[c]:sb[c + 1]].T @ gpo[sb[c]:sb[c + 1]]
+        return S, b, Vinv, Y
     yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, q)
     b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc).astype(float, copy=False)
     return S, b, Vinv, Y
