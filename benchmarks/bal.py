@@ -9,8 +9,10 @@ with two threads; the faster is the peer's time.  For each problem it prints wal
 (0.5 sum r^2, pixels), iterations and the ratio photokit / Ceres.  Usage:
 ``python benchmarks/bal.py [--quick]``.
 
-BLAS runs single-threaded for photokit (``OPENBLAS_NUM_THREADS=1``, set before numpy is imported;
-docs/ARCHITECTURE.md: the many small products gain nothing from threads).
+BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1``, set before numpy is imported;
+docs/ARCHITECTURE.md: the many small products gain nothing from BLAS threads); photokit runs with
+``num_threads`` 1 and 2 (its own parts of the normal equations at once), and, as for Ceres, the
+faster is its time.
 """
 
 from __future__ import annotations
@@ -129,10 +131,13 @@ def main():
         p = read_bal(DATA / name)
         c0 = cost(p)
         solve(p, max_iter=1)  # warm-up: the first call in a process pays scipy's imports (pycolmap's is paid too)
-        r = solve(p, max_iter=200, **RULE)
+        runs = [solve(p, max_iter=200, num_threads=threads, **RULE) for threads in (1, 2)]
+        pbest = min(range(2), key=lambda k: runs[k].seconds)
+        r = runs[pbest]
         print(f"\n{name}: {len(p.cameras)} cameras, {len(p.points)} points, {p.n_obs} observations, "
               f"initial cost {c0:.6g}")
-        print(f"  photokit LM+Schur : {r.seconds:8.2f} s, final cost {r.final_cost:.8g}, {r.iterations} iterations, "
+        print(f"  photokit LM+Schur : {r.seconds:8.2f} s ({pbest + 1} thread(s); {runs[1 - pbest].seconds:.2f} s with "
+              f"{2 - pbest}), final cost {r.final_cost:.8g}, {r.iterations} iterations, "
               f"{'converged' if r.converged else 'NOT converged'} ({getattr(r, 'termination', '-')}); Ceres's rule")
         col = [pycolmap_ba(p, threads) for threads in (1, 2)]
         if col[0] is None:

@@ -667,3 +667,31 @@ def test_dbat_camera_calibration_project_from_scratch(tmp_path):
     assert main(["adjust", str(folder), "--method", "gn", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     assert d["interior"]["c"]["std"] > 0 and len(d["images"]) == 21
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_threads_give_the_same_adjustment(threads, monkeypatch):
+    """num_threads cuts the linearisation and the Schur reduction into parts run at once: the same
+    normal equations, so the same iterations and the same solution (to rounding), with weights, fixed
+    parameters and an unsorted observation order included."""
+    from photokit.bundle.normal import Structure
+
+    monkeypatch.setattr(Structure, "THREAD_MIN_OBS", 0)  # the small block is cut into parts too
+    rng = np.random.default_rng(7)
+    poses, X, ci, pi, obs = _block(rng, noise=0.005)
+    fixedp = np.zeros(poses.shape, bool)
+    fixedp[0], fixedp[1, 3] = True, True
+    sigma = 0.005 * (1 + rng.random(len(ci)))
+    order = rng.permutation(len(ci))  # solve sorts the observations by image
+    p = _problem(poses, X, ci[order], pi[order], obs[order], rng, sigma=sigma[order], fixed_params=fixedp)
+    one = solve(p, method="gn", max_iter=20)
+    many = solve(p, method="gn", max_iter=20, num_threads=threads)
+    assert one.converged and many.converged and many.iterations == one.iterations
+    np.testing.assert_allclose(many.final_cost, one.final_cost, rtol=1e-10)
+    np.testing.assert_allclose(many.cameras, one.cameras, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(many.points, one.points, rtol=1e-9, atol=1e-8)
+    with pytest.raises(ShapeError, match="num_threads"):
+        solve(p, num_threads=0)
+    bal = read_bal(BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2")
+    a, b = solve(bal, max_iter=3), solve(bal, max_iter=3, num_threads=threads)
+    assert [h["cost"] for h in a.history] == pytest.approx([h["cost"] for h in b.history], rel=1e-10)

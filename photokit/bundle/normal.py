@@ -160,6 +160,10 @@ class Structure:
         self.pair_cols_b = (3 * self.pair_b[:, None] + np.arange(3)).ravel()
 
     PAIRS_MAX_IMAGES = 256  # up to this many images (and no shared block): one GEMM per image pair
+    # threads for evaluating and reducing the normal equations (SolverOptions.num_threads, set by
+    # bundle.solve), used from this many observations (below it a part's work is not worth a thread)
+    threads = 1
+    THREAD_MIN_OBS = 4000
     # free camera-side columns from which U and the reduced system are sparse matrices, and from
     # which the reduced system is solved by preconditioned conjugate gradients with the Schur
     # complement applied implicitly (relative residual PCG_RTOL, at most PCG_MAXITER iterations, an
@@ -263,6 +267,8 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         observations of free points
     """
     shared = p.shared if shared is None else shared
+    if st.cam_bounds is not None and st.all_free_pt:
+        return _add_priors(p, st, cameras, points, shared, *_assemble_by_images(p, st, cameras, points, shared))
     uv, Jc, JX = p.evaluate(cameras, points, shared)
     r = p.obs - uv
     if not st.unit_sigma:  # whiten (BAL problems have sigma = 1 throughout)
@@ -302,19 +308,17 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         U = U.reshape(st.nc, st.nc)
         gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc).astype(float,
                                                                                                          copy=False)
-    # the point blocks V = sum J_X'J_X and g_p = sum J_X'r over each point's observations: one
-    # bincount per distinct entry (6 of V, 3 of g_p) over contiguous component arrays -- faster than
-    # one bincount over all 9 entries of every block
     JXm, rm = (JX, r) if st.all_free_pt else (JX[st.o], r[st.o])
-    a = np.ascontiguousarray(JXm.reshape(-1, 6).T)  # rows: d uv_0 / d X (3), d uv_1 / d X (3)
-    r0, r1 = np.ascontiguousarray(rm.T)
-    n_pt, pts = st.n_pt, st.o_pt
-    V = np.empty((n_pt, 3, 3))
-    gp = np.empty((n_pt, 3))
-    for i in range(3):
-        for j in range(i, 3):
-            V[:, i, j] = V[:, j, i] = np.bincount(pts, weights=a[i] * a[j] + a[3 + i] * a[3 + j], minlength=n_pt)
-        gp[:, i] = np.bincount(pts, weights=a[i] * r0 + a[3 + i] * r1, minlength=n_pt)
+    V, gp = _point_blocks(st.n_pt, st.o_pt, JXm, rm)
+    # W (m, q, 3) per observation of a free point, formed as W' = J_X' J_c (m, 3, q): that layout is
+    # the one the reduction gathers rows from, and W is its transposed view
+    JXT = np.swapaxes(JX, 1, 2)
+    W = np.swapaxes(JXT @ Jc if st.all_free_pt else JXT[st.o] @ Jc[st.o], 1, 2)
+    return _add_priors(p, st, cameras, points, shared, r, U, gc, V, gp, W, Ublocks)
+
+
+def _add_priors(p, st, cameras, points, shared, r, U, gc, V, gp, W, Ublocks=None):
+    """The priors' blocks (weighted control, image and shared-row priors) added to the observations'."""
     if len(p.prior_points):
         w = 1.0 / p.prior_sigma**2
         idx = p.prior_points
@@ -339,11 +343,67 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         gc[d] += w * (p.prior_shared - shared).ravel()
     if st.sparse:
         U = st.sparse_U(Ublocks, U)
-    # W (m, q, 3) per observation of a free point, formed as W' = J_X' J_c (m, 3, q): that layout is
-    # the one the reduction gathers rows from, and W is its transposed view
-    JXT = np.swapaxes(JX, 1, 2)
-    W = np.swapaxes(JXT @ Jc if st.all_free_pt else JXT[st.o] @ Jc[st.o], 1, 2)
     return r, U, gc, V, gp, W
+
+
+def _point_blocks(n_pt, pts, JX, r):
+    """``V = sum J_X'J_X`` and ``g_p = sum J_X'r`` over the observations of each point: one bincount
+    per distinct entry (6 of V, 3 of g_p) over contiguous component arrays -- faster than one bincount
+    over all 9 entries of every block.  ``pts`` the point of each observation, ``JX`` (n, 2, 3), ``r``
+    (n, 2)."""
+    a = np.ascontiguousarray(JX.reshape(-1, 6).T)  # rows: d uv_0 / d X (3), d uv_1 / d X (3)
+    r0, r1 = np.ascontiguousarray(r.T)
+    V = np.empty((n_pt, 3, 3))
+    gp = np.empty((n_pt, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            V[:, i, j] = V[:, j, i] = np.bincount(pts, weights=a[i] * a[j] + a[3 + i] * a[3 + j], minlength=n_pt)
+        gp[:, i] = np.bincount(pts, weights=a[i] * r0 + a[3 + i] * r1, minlength=n_pt)
+    return V, gp
+
+
+def _assemble_by_images(p, st, cameras, points, shared):
+    """:func:`assemble`'s observation blocks for observations sorted by image, every point free and no
+    shared block: ``U`` is block diagonal (one GEMM per image), and the observations are cut at image
+    boundaries into ``st.threads`` parts evaluated and accumulated at once (disjoint rows of ``r``
+    and ``W'``, disjoint blocks of ``U``; the parts' point blocks are summed)."""
+    from .._parallel import run, split
+
+    n, pc, nc, cb = len(p.obs), st.pc, st.nc, st.cam_bounds
+    r = np.empty((n, 2))
+    U = np.zeros((nc, nc))
+    gc = np.zeros(nc)
+    WT = np.empty((n, 3, pc))  # W' per observation
+
+    def part(c0, c1):
+        lo, hi = cb[c0], cb[c1]
+        rows = slice(lo, hi)
+        uv, Jc, JX = p.evaluate(cameras, points, shared, rows=rows)
+        rr = p.obs[rows] - uv
+        if not st.unit_sigma:  # whiten (BAL problems have sigma = 1 throughout)
+            s = 1.0 / p.sigma[rows]
+            rr *= s[:, None]
+            Jc = Jc * s[:, None, None]
+            JX = JX * s[:, None, None]
+        if st.any_fixed:
+            Jc = Jc * (~st.fixed[st.cols[rows]])[:, None, :]  # fixed parameters do not move
+        r[rows] = rr
+        J2, r2 = Jc.reshape(-1, pc), rr.reshape(-1)
+        for c in range(c0, c1):
+            a, b = 2 * (cb[c] - lo), 2 * (cb[c + 1] - lo)
+            U[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] = J2[a:b].T @ J2[a:b]
+            gc[c * pc:(c + 1) * pc] = J2[a:b].T @ r2[a:b]
+        np.matmul(np.swapaxes(JX, 1, 2), Jc, out=WT[rows])
+        return _point_blocks(st.n_pt, p.pt_idx[rows], JX, rr)
+
+    parts = min(st.threads, st.n_img) if n >= st.THREAD_MIN_OBS else 1
+    cuts = split(cb, parts)
+    blocks = run([lambda c0=c0, c1=c1: part(c0, c1) for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True)])
+    V, gp = blocks[0]
+    for Vk, gk in blocks[1:]:
+        V += Vk
+        gp += gk
+    return r, U, gc, V, gp, np.swapaxes(WT, 1, 2)
 
 
 def diagonal(U):
@@ -446,27 +506,11 @@ def reduce_fast(st, U, V, W, gc, gp):
         # rows 3o + k hold column k of Y_o (resp. W_o): gathering the pairs is a contiguous row gather.
         # Y' = V^-1 W' is formed in that layout directly (V^-1 symmetric); Y is its transposed view
         Wr3 = np.ascontiguousarray(np.swapaxes(W, 1, 2))  # (m, 3, pc)
-        YT = Vinv[st.o_pt] @ Wr3
+        S = U.copy()
+        YT = np.empty_like(Wr3)
+        _reduce_pairs(st, Vinv, Wr3, YT, S)
         Y = np.swapaxes(YT, 1, 2)  # (m, q, 3)
         Yr = YT.reshape(-1, st.pc)  # (3m, pc)
-        Wr = Wr3.reshape(-1, st.pc)
-        Ya = np.take(Yr, st.pair_cols_a, axis=0)  # (3 * pairs, pc), pairs sorted by camera pair
-        Wb = np.take(Wr, st.pair_cols_b, axis=0)
-        S = U.copy()
-        bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
-        pc = st.pc
-        if st.self_bounds is not None:  # each observation with itself: contiguous rows per image
-            sb = st.self_bounds
-            for c in range(st.n_img):
-                if sb[c + 1] > sb[c]:
-                    S[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] -= Yr[sb[c]:sb[c + 1]].T @ Wr[sb[c]:sb[c + 1]]
-        for k in range(len(st.pair_ca)):
-            s0, s1 = bounds[k], bounds[k + 1]
-            ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
-            B = Ya[s0:s1].T @ Wb[s0:s1]
-            S[ca:ca + pc, cb:cb + pc] -= B
-            if ca != cb:
-                S[cb:cb + pc, ca:ca + pc] -= B.T
     elif st.sparse:  # a CSR matrix: memory grows with the image pairs, not with nc^2
         Y = W @ Vinv[st.o_pt]  # (m, q, 3)
         S = (U - st.sparse_W(Y) @ st.sparse_W(W).T).tocsr()
@@ -484,6 +528,51 @@ def reduce_fast(st, U, V, W, gc, gp):
     yg = (Y @ gp[st.o_pt][:, :, None])[:, :, 0]  # (m, q)
     b = gc - np.bincount(st.o_cols.ravel(), weights=yg.ravel(), minlength=st.nc).astype(float, copy=False)
     return S, b, Vinv, Y
+
+
+def _reduce_pairs(st, Vinv, Wr3, YT, S):
+    """``YT = V^-1 W'`` per observation and ``S -= W V^-1 W'`` over the image pairs, in place; with
+    ``st.threads`` parts at once.  A part owns the images ``[c0, c1)``: their diagonal blocks and the
+    blocks ``(ca, cb)``, ``(cb, ca)`` of the pairs whose first image ``ca`` it owns (the pairs are kept
+    with ``ca <= cb``), so no two parts write the same block."""
+    from .._parallel import run, split
+
+    pc, m = st.pc, len(Wr3)
+    parts = min(st.threads, st.n_img) if m >= st.THREAD_MIN_OBS else 1
+    obs_cuts = (np.arange(parts + 1) * m) // parts
+    run([lambda lo=lo, hi=hi: np.matmul(Vinv[st.o_pt[lo:hi]], Wr3[lo:hi], out=YT[lo:hi])
+         for lo, hi in zip(obs_cuts[:-1], obs_cuts[1:], strict=True)])
+    Yr, Wr = YT.reshape(-1, pc), Wr3.reshape(-1, pc)  # rows 3o + k: column k of Y_o (resp. W_o)
+    bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
+    sb = st.self_bounds
+
+    def part(c0, c1):
+        if sb is not None:  # each observation with itself: contiguous rows per image
+            for c in range(c0, c1):
+                if sb[c + 1] > sb[c]:
+                    S[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] -= Yr[sb[c]:sb[c + 1]].T @ Wr[sb[c]:sb[c + 1]]
+        k0, k1 = np.searchsorted(st.pair_ca, [c0, c1])
+        if k1 == k0:
+            return
+        lo, hi = bounds[k0], bounds[k1]
+        Ya = np.take(Yr, st.pair_cols_a[lo:hi], axis=0)  # (3 * pairs, pc), pairs sorted by image pair
+        Wb = np.take(Wr, st.pair_cols_b[lo:hi], axis=0)
+        for k in range(k0, k1):
+            s0, s1 = bounds[k] - lo, bounds[k + 1] - lo
+            ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
+            B = Ya[s0:s1].T @ Wb[s0:s1]
+            S[ca:ca + pc, cb:cb + pc] -= B
+            if ca != cb:
+                S[cb:cb + pc, ca:ca + pc] -= B.T
+
+    if parts > 1:  # cut the images where the pair rows (and own rows) are halved
+        work = np.bincount(st.pair_ca, weights=np.diff(bounds), minlength=st.n_img)
+        if sb is not None:
+            work += np.diff(sb)
+        cuts = split(np.r_[0, np.cumsum(work)], parts)
+    else:
+        cuts = np.array([0, st.n_img])
+    run([lambda c0=c0, c1=c1: part(c0, c1) for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True)])
 
 
 def inner_constraint_basis(points, free=None):

@@ -268,13 +268,14 @@ class Problem:
 
         return dataclasses.replace(self, **changes)
 
-    def evaluate(self, cameras=None, points=None, shared=None, *, jacobians=True):
-        """Predictions and Jacobians of every observation.
+    def evaluate(self, cameras=None, points=None, shared=None, *, jacobians=True, rows=None):
+        """Predictions and Jacobians of every observation (or of the observations ``rows``).
 
         Parameters
         ----------
         cameras, points, shared : the values (default: the problem's)
         jacobians : also return the Jacobians
+        rows : slice, optional -- only these observations (a part of a threaded linearisation)
 
         Returns
         -------
@@ -284,20 +285,22 @@ class Problem:
         """
         cameras = self.cameras if cameras is None else cameras
         points = self.points if points is None else points
+        sl = slice(None) if rows is None else rows
+        cam_idx, pt_idx = self.cam_idx[sl], self.pt_idx[sl]
         kw = {}
         if self.camera_of_image is not None:
-            kw["camera"] = np.asarray(self.camera_of_image)[self.cam_idx]
+            kw["camera"] = np.asarray(self.camera_of_image)[cam_idx]
         m = self.model
         if m.n_shared:
             shared = self.shared if shared is None else shared
-            kw["shared"] = shared[self.shared_idx]
+            kw["shared"] = shared[self.shared_idx[sl]]
             if m.camera_is_shared_idx:  # a rig: the shared row names the camera
-                kw["camera"] = self.shared_idx
+                kw["camera"] = self.shared_idx[sl]
         if m.needs_obs:
-            kw["obs"] = self.obs
+            kw["obs"] = self.obs[sl]
         if m.indexed:  # the model gathers per camera itself
-            return self.model.evaluate(cameras, points[self.pt_idx], jacobians=jacobians, index=self.cam_idx, **kw)
-        return self.model.evaluate(cameras[self.cam_idx], points[self.pt_idx], jacobians=jacobians, **kw)
+            return self.model.evaluate(cameras, points[pt_idx], jacobians=jacobians, index=cam_idx, **kw)
+        return self.model.evaluate(cameras[cam_idx], points[pt_idx], jacobians=jacobians, **kw)
 
 
 def cost(problem: Problem, cameras=None, points=None, shared=None) -> float:

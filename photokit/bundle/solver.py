@@ -167,9 +167,10 @@ class _BundleProblem:
     """A :class:`~photokit.bundle.Problem` as a :class:`photokit.engine.LeastSquaresProblem`; the
     state is ``(cameras, points, shared)``."""
 
-    def __init__(self, problem: Problem, inner: bool):
+    def __init__(self, problem: Problem, inner: bool, threads: int = 1):
         self.problem, self.inner = problem, inner
         self.st = Structure(problem)
+        self.st.threads = int(threads)
         w = problem.obs / problem.sigma[:, None]
         self.data_norm = float(np.sqrt(np.sum(w * w)))
 
@@ -218,7 +219,8 @@ def solve(problem: Problem, *, options: SolverOptions | None = None, datum: str 
     problem : the :class:`Problem`
     options : :class:`photokit.engine.SolverOptions`; or its fields as keywords: ``method`` (``"lm"``,
         ``"gn"``, ``"gn-armijo"``), ``damping``, ``ftol``, ``xtol``, ``gtol``, ``max_iter``, ``lambda0``,
-        ``on_failure`` (``"return"`` unless given), ``verbose``
+        ``on_failure`` (``"return"`` unless given), ``verbose``, ``num_threads`` (the normal equations
+        evaluated and reduced in this many parts at once; pin BLAS to one thread alongside)
     datum : ``None`` -- the datum is what the problem fixes or weights (control, fixed parameters,
         priors) or, with ``"lm"``, the damping (free network); ``"inner"`` -- inner constraints on
         the object points (minimum norm of their corrections: 3 translations, 3 rotations, scale),
@@ -249,7 +251,7 @@ def solve(problem: Problem, *, options: SolverOptions | None = None, datum: str 
         srt = np.argsort(problem.cam_idx, kind="stable")
         problem = problem.replace(cam_idx=problem.cam_idx[srt], pt_idx=problem.pt_idx[srt], obs=problem.obs[srt],
                                   sigma=problem.sigma[srt])
-    bp = _BundleProblem(problem, datum == "inner")
+    bp = _BundleProblem(problem, datum == "inner", opts.num_threads)
     state0 = (problem.cameras.copy(), problem.points.copy(), problem.shared.copy())
     (cams, pts, shr), lin, summary = minimise(bp, state0, opts)
     red = problem.redundancy

@@ -51,6 +51,11 @@ class SolverOptions:
     on_failure : ``"return"`` the result flagged ``converged=False``, or ``"raise"``
         :class:`~photokit.errors.ConvergenceError` when the result is not converged
     verbose : print one line per iteration
+    num_threads : threads for the linear step of a large problem (Ceres's ``num_threads``): the bundle
+        adjustment evaluates and reduces its normal equations in this many parts at once (numpy
+        releases the interpreter lock inside its array operations); small problems ignore it.  With
+        more than one thread, pin BLAS to one thread (``OPENBLAS_NUM_THREADS=1``) so that the two do
+        not compete for the cores.
 
     Raises
     ------
@@ -67,6 +72,7 @@ class SolverOptions:
     lambda0: float = 1e-4
     on_failure: str = "return"
     verbose: bool = False
+    num_threads: int = 1
 
     def __post_init__(self):
         _choice(self.method, METHODS, "method")
@@ -80,6 +86,8 @@ class SolverOptions:
             raise ShapeError(f"lambda0 must be positive, got {self.lambda0!r}.")
         if not (isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1):
             raise ShapeError(f"max_iter must be an integer >= 1, got {self.max_iter!r}.")
+        if not (isinstance(self.num_threads, int) and not isinstance(self.num_threads, bool) and self.num_threads >= 1):
+            raise ShapeError(f"num_threads must be an integer >= 1, got {self.num_threads!r}.")
 
     @classmethod
     def from_kwargs(cls, base: SolverOptions | None = None, **kw) -> SolverOptions:

@@ -1,0 +1,50 @@
+"""Threads for the bundle's normal equations (:class:`photokit.engine.SolverOptions` ``num_threads``).
+
+numpy releases the interpreter lock inside its array loops, gathers and BLAS calls, so the parts of
+one linearisation or one Schur reduction -- disjoint observations, disjoint camera pairs -- run at
+once on separate cores without copying anything.  One pool, created on first use.
+"""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+__all__ = ["run", "split"]
+
+_POOL: ThreadPoolExecutor | None = None
+_LOCK = threading.Lock()
+
+
+def run(tasks):
+    """Call every callable of ``tasks`` at once -- all but the last in worker threads, the last in
+    this one -- and return their results in order (an exception of any is raised here, after all
+    have finished)."""
+    global _POOL
+    if len(tasks) == 1:
+        return [tasks[0]()]
+    with _LOCK:
+        if _POOL is None or _POOL._max_workers < len(tasks) - 1:
+            _POOL = ThreadPoolExecutor(max_workers=len(tasks) - 1, thread_name_prefix="photokit")
+        pool = _POOL
+    futures = [pool.submit(t) for t in tasks[:-1]]
+    try:
+        last = tasks[-1]()
+    finally:
+        done = [f.exception() for f in futures]  # wait for every part, even if this one failed
+    for e in done:
+        if e is not None:
+            raise e
+    return [f.result() for f in futures] + [last]
+
+
+def split(bounds, parts):
+    """Indices into the increasing array ``bounds`` (``bounds[0] = 0``, ``bounds[-1]`` the total work)
+    that cut it into ``parts`` pieces of about equal work; returns ``parts + 1`` indices from 0 to
+    ``len(bounds) - 1``."""
+    bounds = np.asarray(bounds)
+    want = bounds[-1] * np.arange(1, parts) / parts
+    cuts = np.clip(np.searchsorted(bounds, want), 1, len(bounds) - 1)
+    return np.r_[0, cuts, len(bounds) - 1].astype(np.int64)
