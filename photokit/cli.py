@@ -9,9 +9,10 @@ Sub-commands:
   (a folder of submissions: one folder each and grades.csv).
 * ``photokit package EXERCISE --out ZIP`` -- a Gradescope autograder.
 * ``photokit new-exercise NAME`` -- a new exercise set from a template.
-* ``photokit adjust PROJECT.xml|EXPORT.txt|FOLDER|BAL [--report FILE] [--json OUT] [--ftol/--xtol/--gtol]`` --
-  bundle adjustment of a DBAT project, a PhotoModeler export (``--control``), a DBAT-style folder or a BAL
-  problem; ``--report`` writes DBAT's report; exit code 0 converged, 3 not converged, 2 bad input.
+* ``photokit adjust PROJECT.xml|EXPORT.txt|FOLDER|BAL [--report FILE] [--json OUT] [--ftol/--xtol/--gtol]
+  [--threads N]`` -- bundle adjustment of a DBAT project, a PhotoModeler export (``--control``), a
+  DBAT-style folder or a BAL problem; ``--report`` writes DBAT's report; exit code 0 converged, 3 not
+  converged, 2 bad input.
 """
 
 from __future__ import annotations
@@ -217,7 +218,7 @@ def _adjust_run(args) -> int:
         raise FileNotFoundError(f"{path} does not exist: give a DBAT project (.xml), a PhotoModeler export (with "
                                 "--control), a DBAT-style folder (case.json) or a BAL file.")
     opts = SolverOptions(method=args.method, max_iter=args.max_iter, ftol=args.ftol, xtol=args.xtol, gtol=args.gtol,
-                         on_failure="return")
+                         num_threads=args.threads, on_failure="return")
     pj = None
     name = path.name.lower()
     if path.is_dir():
@@ -376,6 +377,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameter tolerance (Ceres: parameter_tolerance; default 1e-10)")
     a.add_argument("--gtol", "--gradient-tolerance", dest="gtol", type=float, default=1e-10,
                    help="gradient tolerance on the scaled problem (Ceres: gradient_tolerance; default 1e-10)")
+    a.add_argument("--threads", "--num-threads", dest="threads", type=int, default=1,
+                   help="threads for the normal equations of a large block (Ceres: num_threads; default 1)")
     a.set_defaults(func=_adjust)
     e = sub.add_parser("cro-experiment", help="BBA against CRO-BBA on the CRO paper's simulated rig block (chapter 08)")
     e.add_argument("--trials", type=int, default=3, help="trials per noise level (the paper: 100; default 3)")

@@ -231,7 +231,8 @@ def test_cli_adjust_bal(tmp_path):
     path = BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2"
     assert main(["adjust", str(path), "--json", str(out), "--max-iter", "5"]) == 3  # not converged in 5
     assert json.loads(out.read_text())["termination"] == "iteration cap"
-    assert main(["adjust", str(path), "--json", str(out), "--ftol", "1e-6"]) == 0
+    assert main(["adjust", str(path), "--json", str(out), "--ftol", "1e-6", "--threads", "2"]) == 0
+    assert main(["adjust", str(path), "--threads", "0"]) == 2  # bad input
     d = json.loads(out.read_text())
     assert d["cameras"] == 21 and d["final_cost"] < 1e-2 * d["initial_cost"]
     assert {"initial_cost", "final_cost", "iterations", "seconds"} <= set(d)
