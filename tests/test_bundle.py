@@ -696,3 +696,28 @@ def test_threads_give_the_same_adjustment(threads, monkeypatch):
     bal = read_bal(BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2")
     a, b = solve(bal, max_iter=3), solve(bal, max_iter=3, num_threads=threads)
     assert [h["cost"] for h in a.history] == pytest.approx([h["cost"] for h in b.history], rel=1e-10)
+
+
+def test_parallel_parts_return_in_order_and_raise_after_all_finished():
+    import threading
+
+    from photokit._parallel import run, split
+
+    assert run([lambda: 1, lambda: 2, lambda: 3]) == [1, 2, 3]
+    done = threading.Event()
+
+    def slow():
+        done.wait(0.2)
+        done.set()
+        return "late"
+
+    def bad():
+        raise ValueError("part failed")
+
+    with pytest.raises(ValueError, match="part failed"):
+        run([slow, bad])
+    assert done.is_set()  # the other part had finished before the error was raised
+    with pytest.raises(ValueError, match="part failed"):
+        run([bad, lambda: 0])
+    np.testing.assert_array_equal(split([0, 10, 20, 30, 40], 2), [0, 2, 4])
+    np.testing.assert_array_equal(split([0, 100, 101, 102], 2), [0, 1, 3])

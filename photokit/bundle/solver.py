@@ -178,8 +178,21 @@ class _BundleProblem:
         return _Linearisation(self, state)
 
     def cost(self, state):
+        p, st = self.problem, self.st
         with np.errstate(over="ignore", invalid="ignore"):
-            return cost(self.problem, *state)
+            parts = st.threads if len(p.obs) >= st.THREAD_MIN_OBS else 1
+            if parts == 1:
+                return cost(p, *state)
+            from .._parallel import run
+
+            def part(rows):
+                uv = p.evaluate(*state, jacobians=False, rows=rows)[0]
+                r = (p.obs[rows] - uv) / p.sigma[rows, None]
+                return 0.5 * float(np.sum(r * r))
+
+            cuts = (np.arange(parts + 1) * len(p.obs)) // parts
+            return sum(run([lambda a=a, b=b: part(slice(a, b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True)])) \
+                + prior_cost(p, *state)
 
     def retract(self, state, step, t=1.0):
         cams, pts, shr = state
