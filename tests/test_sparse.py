@@ -24,6 +24,7 @@ def test_sparse_reduced_system_gives_the_dense_adjustment(monkeypatch, trial, me
     assert not Structure(p).sparse  # small: dense
     dense = solve(p, method="lm", lambda0=1e-7)
     monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    monkeypatch.setattr(Structure, "PAIRS_DENSE_MAX", 0)
     st = Structure(p)
     assert st.sparse and not hasattr(st, "U_flat")  # no nc x nc scatter
     U = assemble(p, st, p.cameras, p.points, p.shared)[1]
@@ -44,6 +45,7 @@ def test_sparse_step_with_inner_constraints(monkeypatch, trial):
     p = trial.block.problem("bba")
     dense = solve(p, method="gn", datum="inner")
     monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    monkeypatch.setattr(Structure, "PAIRS_DENSE_MAX", 0)
     sparse = solve(p, method="gn", datum="inner")
     assert sparse.iterations == dense.iterations
     np.testing.assert_allclose(sparse.final_cost, dense.final_cost, rtol=1e-10)
@@ -54,6 +56,7 @@ def test_sparse_path_reports_a_datum_defect(monkeypatch, trial):
     from photokit.errors import DatumDefectError
 
     monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    monkeypatch.setattr(Structure, "PAIRS_DENSE_MAX", 0)
     with pytest.raises(DatumDefectError, match="datum"):
         solve(trial.block.problem("bba"), method="gn")
 
@@ -66,6 +69,7 @@ def test_sparse_step_and_stationarity_equal_the_dense_ones(monkeypatch, trial, m
     state = (p.cameras, p.points, p.shared)
     lin_d = _BundleProblem(p, inner=False).linearise(state)
     monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    monkeypatch.setattr(Structure, "PAIRS_DENSE_MAX", 0)
     lin_s = _BundleProblem(p, inner=False).linearise(state)
     np.testing.assert_allclose(lin_s.diagonal(), lin_d.diagonal(), rtol=1e-12)
     for lam in (1e-3, 1e-7):
@@ -86,6 +90,7 @@ def test_conjugate_gradients_give_the_dense_step_and_adjustment(monkeypatch, tri
     lin_d = _BundleProblem(p, inner=False).linearise(state)
     dense = solve(p, method="lm", lambda0=1e-7)
     monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
+    monkeypatch.setattr(Structure, "PAIRS_DENSE_MAX", 0)
     monkeypatch.setattr(Structure, "PCG_MIN", 0)
     cg = solve(p, method="lm", lambda0=1e-7)
     assert cg.converged and abs(cg.iterations - dense.iterations) <= 1

@@ -5,7 +5,8 @@ dense Cholesky of the Jacobi-scaled reduced system for small blocks, banded Chol
 reverse Cuthill-McKee ordering when that is cheaper, a sparse factorisation (SuperLU in a
 minimum-degree ordering, symmetric mode: a Cholesky-like LDL' without pivoting) of the reduced
 system built as a sparse matrix for large blocks (``Structure.sparse``: from ``SPARSE_MIN`` free
-camera-side columns; memory grows with the image pairs, never with ``nc^2``) or, from
+camera-side columns, ``PAIRS_DENSE_MAX`` when the pair GEMMs can reduce it; memory grows with the
+image pairs, never with ``nc^2``) or, from
 ``Structure.PCG_MIN`` columns, conjugate gradients on it preconditioned by its diagonal blocks
 (Ceres's ``ITERATIVE_SCHUR`` with ``SCHUR_JACOBI``; relative residual ``PCG_RTOL``, the
 factorisation if CG does not get there), and the system bordered by inner constraints for the

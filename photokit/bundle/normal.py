@@ -88,8 +88,9 @@ class Structure:
         self.W_rows = rows.ravel()
         self.W_cols = colsW.ravel()
         # large blocks: U and the reduced system as sparse matrices, never nc x nc dense arrays
-        self.sparse = len(self.free_c) >= self.SPARSE_MIN
-        self.use_pairs = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES and not self.sparse
+        pairs_ok = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES
+        self.sparse = len(self.free_c) >= (self.PAIRS_DENSE_MAX if pairs_ok else self.SPARSE_MIN)
+        self.use_pairs = pairs_ok and not self.sparse
         if self.use_pairs:
             self._pairs(p, n_img)
         else:
@@ -173,6 +174,11 @@ class Structure:
     # 6000; CRO-BBA on the paper's block (504 columns) 0.62-0.98 s against 0.96-1.43 s; equal at 72
     # and 240 columns
     SPARSE_MIN = 300
+    # ... but a block the pair GEMMs reduce (few images, no shared block) stays dense up to this many:
+    # CG's iterations grow with the conditioning, not the size -- BAL problem-49 (441 columns) takes
+    # 180-340 CG iterations a step, 93 s for the adjustment against 5.1 s dense; the well-conditioned
+    # aerial block of 720 columns 60 a step (0.11 s against 0.19 s dense)
+    PAIRS_DENSE_MAX = 600
     PCG_MIN = 300
     PCG_RTOL = 1e-6
     PCG_MAXITER = 500  # Ceres's max_linear_solver_iterations
