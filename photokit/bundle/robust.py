@@ -77,8 +77,9 @@ def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float
     ------
     DatumDefectError : the reduced system at the solution is singular (choose a datum first)
     """
+    from statistics import NormalDist  # not scipy.stats: its import costs half a second
+
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
-    from scipy.stats import norm
 
     st = Structure(problem)
     _, U, _, V, _, W = assemble(problem, st, result.cameras, result.points, result.shared)
@@ -119,7 +120,7 @@ def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float
     v = (problem.obs - uv) * s[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(r > 1e-12, v / np.sqrt(r), 0.0)
-    k = float(norm.ppf(1 - alpha / 2))
+    k = NormalDist().inv_cdf(1 - alpha / 2)
     big = np.abs(w).max(axis=1)
     sus = np.flatnonzero(big > k)
     sus = sus[np.argsort(-big[sus])]

@@ -67,8 +67,6 @@ def qr_solve(Aw: np.ndarray, yw: np.ndarray, names=(), rcond: float | None = Non
     DegenerateConfigurationError : a zero column or a rank-deficient ``Aw`` (the message names the
         undetermined combination of unknowns)
     """
-    from scipy.linalg import solve_triangular
-
     n, u = Aw.shape
     s = np.linalg.norm(Aw, axis=0)
     if np.any(~(s > 0)):
@@ -84,8 +82,10 @@ def qr_solve(Aw: np.ndarray, yw: np.ndarray, names=(), rcond: float | None = Non
     tol = rcond if rcond is not None else max(n, u) * np.finfo(float).eps
     if not sv[-1] > tol * sv[0]:
         raise DegenerateConfigurationError(_undetermined(R, s, names, cond, int(np.sum(sv > tol * sv[0])), u))
-    x = solve_triangular(R, Q.T @ yw) / s
-    Rinv = solve_triangular(R, np.eye(u))
+    # R is triangular and regular: numpy's LU of it is R itself (no pivoting, zero multipliers), so
+    # np.linalg.solve gives the back-substitution to an ulp, without importing scipy.linalg (0.2 s)
+    x = np.linalg.solve(R, Q.T @ yw) / s
+    Rinv = np.linalg.solve(R, np.eye(u))
     Qxx = (Rinv @ Rinv.T) / np.outer(s, s)
     return x, Qxx, Q, cond
 
