@@ -13,12 +13,15 @@ hints=[(what_the_mistake_gives, "hint"), ...])`` shows an instructor-written hin
 matches a classic mistake.  Tests use the markers ``@pytest.mark.question("q1")``, ``@pytest.mark.points(2)``,
 ``@pytest.mark.visibility("after_due_date")`` and ``@pytest.mark.timeout(5)`` and take the
 student's names through the ``sub`` fixture, with the helpers below for messages that help.
+An expected value that does not depend on the submission (a bundle adjustment, say) is a ``@reference``
+function: the grader computes it while the student's notebook starts and caches it (:mod:`.reference`).
 """
 
 from .checks import GradingFailure, PartialCredit, expect_array, expect_close, expect_equal, format_failure
+from .reference import reference
 
 __all__ = ["GradingFailure", "PartialCredit", "expect_array", "expect_close", "expect_equal", "format_failure",
-           "check", "release", "grade", "grade_folder", "package", "load_exercise"]
+           "reference", "check", "release", "grade", "grade_folder", "package", "load_exercise"]
 
 
 def check(question=None, **kw):

@@ -323,11 +323,20 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
 
     def collect_tests():
         from .collect import CollectError, collect
+        from .reference import prepare
 
         try:
-            cases = collect(ex.public_tests, default_timeout=ex.limits.test)
-            if ex.hidden_tests.is_file():
-                cases += collect(ex.hidden_tests, default_timeout=ex.limits.test)
+            cases = []
+            for path in (ex.public_tests, ex.hidden_tests):
+                if path is ex.hidden_tests and not path.is_file():
+                    continue
+                found = collect(path, default_timeout=ex.limits.test)
+                cases += found
+                # the expected values that do not depend on the submission: computed (or read from their cache)
+                # now, while the student's notebook starts in the child
+                note = prepare(path, found[0].func.__globals__) if found else None
+                if note:
+                    instructor.append(note)
             return cases, [c.meta() for c in cases]
         except CollectError as e:
             tests = _static_tests(ex)
@@ -344,6 +353,7 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
             t.setdefault("missing_reason", "not run: the submission is not a readable notebook")
     else:
         # the child starts (interpreter, numpy, the notebook's cells) while this process imports the tests
+        # and computes (or reads) their @reference values
         holder: dict = {}
         status = _grade_in_child(ex, cells, collect_tests, holder, deadline, python, user, notes, instructor,
                                  problems, verdicts)

@@ -7,7 +7,9 @@ The zip holds::
     requirements.txt              the dependencies, pinned at the versions of the machine that built the zip
     photokit_textbook-<version>-py3-none-any.whl   photokit itself (distribution photokit-textbook),
                                   built from the source tree (datasets included)
-    exercise/                     exercise.toml, tests/ and the shipped data only -- no instructor source, no solutions
+    exercise/                     exercise.toml, tests/ and the shipped data only -- no instructor source, no solutions;
+                                  tests/<file>.ref: the tests' @reference values, computed now and keyed for the
+                                  bundled wheel (photokit.grading.reference), so grading does not recompute them
 
 Base image: Gradescope's Ubuntu 22.04 image (its ``python3`` is 3.10) or any newer one; ``setup.sh``
 stops with a clear message on a Python older than 3.10 (photokit's ``requires-python``).  A pinned
@@ -136,6 +138,39 @@ def _exercise_files(ex) -> list[Path]:
     return files
 
 
+def _wheel_fingerprint(whl: Path) -> str:
+    """:func:`photokit.grading.reference.fingerprint` of the photokit package inside a wheel (as installed)."""
+    from .reference import fingerprint
+
+    with zipfile.ZipFile(whl) as z:
+        items = [(n[len("photokit/"):], z.read(n)) for n in z.namelist()
+                 if n.startswith("photokit/") and not n.endswith("/") and "/__pycache__/" not in n
+                 and not n.endswith(".pyc")]
+    return fingerprint(items)
+
+
+def _reference_caches(ex, library: str) -> dict[str, bytes]:
+    """``tests/<file>.ref`` contents for every test file with @reference values, keyed for ``library``."""
+    from .collect import CollectError, load_module
+    from .reference import cache_path, compute_cache, references
+
+    out = {}
+    for path in (ex.public_tests, ex.hidden_tests):
+        if not path.is_file():
+            continue
+        try:
+            ns = vars(load_module(path))
+        except CollectError as e:
+            raise ExerciseError(str(e)) from None
+        if references(ns):
+            try:
+                out[cache_path(path).relative_to(ex.dir).as_posix()] = compute_cache(path, ns, library=library)
+            except Exception as e:
+                raise ExerciseError(f"{path.name}: a @reference could not be computed: {type(e).__name__}: "
+                                    f"{e}") from None
+    return out
+
+
 def package(exercise, out, *, wheel=None) -> Path:
     """Write the autograder zip for ``exercise`` to ``out`` (a ``.zip`` path, or a folder); return its path."""
     ex = load_exercise(exercise)
@@ -164,5 +199,10 @@ def package(exercise, out, *, wheel=None) -> Path:
             z.write(whl, whl.name)
             for p in _exercise_files(ex):
                 z.write(p, f"exercise/{p.relative_to(ex.dir).as_posix()}")
+            for rel, body in _reference_caches(ex, _wheel_fingerprint(whl)).items():
+                info = zipfile.ZipInfo(f"exercise/{rel}", date_time=(2020, 1, 1, 0, 0, 0))
+                info.external_attr = (0o100000 | 0o600) << 16
+                info.compress_type = zipfile.ZIP_DEFLATED
+                z.writestr(info, body)
         part.replace(out)
     return out

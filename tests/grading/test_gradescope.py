@@ -120,6 +120,9 @@ def test_run_autograder_grades_solution_and_stub(shipped, tmp_path, ex_dir):
         if p.name in ("run_autograder", "setup.sh"):
             p.chmod(0o755)
     ex = load_exercise(ex_dir)
+    # the tests' @reference cache, keyed for the bundled wheel: used as shipped, never recomputed
+    caches = {p: p.read_bytes() for p in (root / "source" / "exercise" / "tests").glob("*.ref")}
+    assert caches or ex.id != "ex06_bundle"
     env = dict(os.environ, AUTOGRADER_ROOT=str(root), PHOTOKIT_PYTHON=str(py))
     env.pop("PYTHONPATH", None)
     rel = release(ex_dir, tmp_path / "rel")
@@ -143,6 +146,7 @@ def test_run_autograder_grades_solution_and_stub(shipped, tmp_path, ex_dir):
                                                                         if t["status"] != "passed"])
         assert res["output"].startswith(f"Graded notebook: {ex.notebook_name} (other notebooks ignored: "
                                         "scratch.ipynb)")
+        assert {p: p.read_bytes() for p in caches} == caches
 
 
 def test_run_autograder_without_a_notebook(shipped, tmp_path):

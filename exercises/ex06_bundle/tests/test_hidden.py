@@ -3,10 +3,28 @@
 import numpy as np
 import pytest
 
-from photokit.bundle import design_matrix, solve
-from photokit.datasets import path
-from photokit.grading import expect_close, expect_equal
-from photokit.io import read_dbat
+from photokit.grading import expect_close, expect_equal, reference
+
+
+@reference
+def strasbourg():
+    """The Strasbourg block: the normals of its cameras and first 40 points after three iterations (N, n), and
+    its adjustment (sigma0, final cost, redundancy).  Computed by the grader while the notebook starts, and
+    cached (photokit.grading.reference)."""
+    from photokit.bundle import design_matrix, solve
+    from photokit.datasets import path
+    from photokit.io import read_dbat
+
+    p = read_dbat(path("dbat_sxb")).problem
+    r = solve(p, max_iter=3)
+    A = design_matrix(p, r.cameras, r.points)[:, :].toarray()
+    keep = np.r_[np.arange(30), 30 + np.arange(3 * 40)]  # the cameras and the first 40 points
+    rows = np.flatnonzero(np.abs(A[:, 30 + 3 * 40:]).sum(axis=1) == 0)
+    Asub = A[np.ix_(rows, keep)]
+    N = Asub.T @ Asub + 1e-6 * np.eye(len(keep))
+    n = Asub.T @ np.ones(len(rows))
+    full = solve(p)
+    return {"N": N, "n": n, "sigma0": full.sigma0, "cost": full.final_cost, "redundancy": full.redundancy}
 
 
 @pytest.mark.question("q1")
@@ -28,15 +46,8 @@ def test_normal_blocks_single_ray_hidden(sub):
 @pytest.mark.question("q3")
 @pytest.mark.points(2)
 def test_reduced_system_strasbourg_hidden(sub):
-    pj = read_dbat(path("dbat_sxb"))
-    p = pj.problem
-    r = solve(p, max_iter=3)
-    A = design_matrix(p, r.cameras, r.points)[:, :].toarray()
-    keep = np.r_[np.arange(30), 30 + np.arange(3 * 40)]  # the cameras and the first 40 points
-    rows = np.flatnonzero(np.abs(A[:, 30 + 3 * 40:]).sum(axis=1) == 0)
-    Asub = A[np.ix_(rows, keep)]
-    N = Asub.T @ Asub + 1e-6 * np.eye(len(keep))
-    n = Asub.T @ np.ones(len(rows))
+    ref = strasbourg()
+    N, n = ref["N"], ref["n"]
     Vb = np.stack([N[30 + 3 * k:33 + 3 * k, 30 + 3 * k:33 + 3 * k] for k in range(40)])
     S, b = sub.reduced_system(N[:30, :30], N[:30, 30:], Vb, n[:30], n[30:])
     Vinv = np.linalg.inv(N[30:, 30:])
@@ -61,6 +72,6 @@ def test_back_substitute_zero_camera_update_hidden(sub):
 @pytest.mark.question("q5")
 @pytest.mark.points(1)
 def test_sigma0_matches_photokit_hidden(sub):
-    pj = read_dbat(path("dbat_sxb"))
-    r = solve(pj.problem)
-    expect_close(sub.sigma0_from_cost(r.final_cost, r.redundancy), r.sigma0, name="sigma0 of the Strasbourg block")
+    ref = strasbourg()
+    expect_close(sub.sigma0_from_cost(ref["cost"], ref["redundancy"]), ref["sigma0"],
+                 name="sigma0 of the Strasbourg block")
