@@ -317,8 +317,6 @@ def decompose_projection(P):
     >>> np.allclose(K2, K), np.allclose(R2, np.eye(3)), np.allclose(X02, [1, 2, 3])
     (True, True, True)
     """
-    from scipy.linalg import rq
-
     P = _check_P(P)
     A = P[:, :3]
     sv = np.linalg.svd(A, compute_uv=False)
@@ -330,7 +328,11 @@ def decompose_projection(P):
     if np.linalg.det(A) < 0:
         P = -P
         A = P[:, :3]
-    K, R = rq(A)
+    # RQ from numpy's QR (scipy.linalg.rq would cost a 0.2 s import): with J the exchange matrix,
+    # (J A)' = Q0 R0 gives A = (J R0' J)(J Q0'), upper triangular times orthogonal; the signs are fixed below
+    J = np.eye(3)[::-1]
+    Q0, R0 = np.linalg.qr((J @ A).T)
+    K, R = J @ R0.T @ J, J @ Q0.T
     S = np.diag(np.sign(np.diag(K)))
     K, R = K @ S, S @ R
     X0 = -np.linalg.solve(A, P[:, 3])

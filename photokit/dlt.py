@@ -103,7 +103,7 @@ def dlt(x, X, *, min_thickness: float = 1e-3) -> np.ndarray:
     A[0::2, 8:12] = xn[:, 1:2] * Xh
     A[1::2, 0:4] = Xh
     A[1::2, 8:12] = -xn[:, 0:1] * Xh
-    _, sv, Vt = np.linalg.svd(A)
+    _, sv, Vt = np.linalg.svd(A, full_matrices=len(A) < A.shape[1])  # no (2n, 2n) U: only V is used
     if sv[-2] <= 1e-10 * sv[0]:
         raise DegenerateConfigurationError(
             "the DLT system has more than one solution (singular values %.2g, %.2g relative): the points are "

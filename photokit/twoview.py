@@ -75,7 +75,7 @@ def homography_dlt(x1, x2) -> np.ndarray:
     A[0::2, 6:9] = bn[:, 1:2] * ah
     A[1::2, 0:3] = ah
     A[1::2, 6:9] = -bn[:, 0:1] * ah
-    H = np.linalg.svd(A)[2][-1].reshape(3, 3)
+    H = np.linalg.svd(A, full_matrices=len(A) < 9)[2][-1].reshape(3, 3)  # no (2n, 2n) U: only V is used
     H = np.linalg.solve(T2, H @ T1)
     return H / H[2, 2] if abs(H[2, 2]) > 1e-12 else H / np.linalg.norm(H)
 
@@ -110,7 +110,7 @@ def fundamental_8pt(x1, x2) -> np.ndarray:
     T1, an = _normalise(a)
     T2, bn = _normalise(b)
     A = _epipolar_system(an, bn)
-    _, sv, Vt = np.linalg.svd(A)
+    _, sv, Vt = np.linalg.svd(A, full_matrices=len(A) < 9)  # no (n, n) U: only V is used
     if len(a) > 8 and sv[-2] <= 1e-9 * sv[0]:
         raise DegenerateConfigurationError("the 8-point system has a null space of dimension > 1 (degenerate "
                                            "configuration).")
