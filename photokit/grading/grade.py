@@ -321,7 +321,7 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
     if cells is not None and not any(c.strip() for c in cells):
         notes.append("The notebook has no code: nothing to grade.")
 
-    def collect_tests():
+    def collect_tests(references=True):
         from .collect import CollectError, collect
         from .reference import prepare
 
@@ -334,7 +334,7 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
                 cases += found
                 # the expected values that do not depend on the submission: computed (or read from their cache)
                 # now, while the student's notebook starts in the child
-                note = prepare(path, found[0].func.__globals__) if found else None
+                note = prepare(path, found[0].func.__globals__) if found and references else None
                 if note:
                     instructor.append(note)
             return cases, [c.meta() for c in cases]
@@ -348,7 +348,7 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
             return [], tests
 
     if cells is None:
-        cases, tests = collect_tests()
+        cases, tests = collect_tests(references=False)  # nothing will run: the names and points only
         for t in tests:
             t.setdefault("missing_reason", "not run: the submission is not a readable notebook")
     else:

@@ -162,48 +162,65 @@ def _read(path: Path, key: str) -> dict:
     return out
 
 
+_LOCKS: dict[str, threading.Lock] = {}
+_LOCKS_LOCK = threading.Lock()
+
+
+def _lock_for(path: Path) -> threading.Lock:
+    with _LOCKS_LOCK:
+        return _LOCKS.setdefault(str(path), threading.Lock())
+
+
 def prepare(test_file: Path, namespace: dict, *, write: bool = True) -> str | None:
     """Give every reference of a collected test module its value: from the cache when its key matches, else
     computed now (and the cache rewritten when ``write``).  Returns a line for the instructor's log (None when
     the module has no references).  A reference that raises is left alone: the test that calls it fails with
-    the same error, as it would without a cache."""
+    the same error, as it would without a cache.  Gradings in threads (``--jobs``) compute a missing cache
+    once: the others wait for it and read it."""
     refs = references(namespace)
     if not refs:
         return None
     t0 = time.monotonic()
     path = cache_path(test_file)
-    key = cache_key(test_file)
-    cached = _read(path, key)
-    hits, computed, failed = 0, 0, []
-    for name, ref in refs.items():
-        blob = cached.get(name)
-        if blob is not None:
-            with contextlib.suppress(ChannelError):
-                decode(blob)  # a valid value: take it
-                ref._blob = blob
-                hits += 1
-                continue
-        try:
-            ref._compute()
-            computed += 1
-        except Exception as e:  # noqa: BLE001 -- the test that calls it reports the error
-            failed.append(f"{name}: {type(e).__name__}")
-    note = (f"{Path(test_file).name}: {len(refs)} reference(s), {hits} from {path.name}, {computed} computed"
-            + (f", {len(failed)} failed ({'; '.join(failed)})" if failed else "")
-            + f" in {time.monotonic() - t0:.2f} s")
-    if computed and not failed and write:
-        try:
-            body = _pack(key, {n: r._blob for n, r in refs.items()})
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with _lock_for(path):
+        key = cache_key(test_file)
+        cached = _read(path, key)
+        hits, computed, failed = 0, 0, []
+        for name, ref in refs.items():
+            blob = cached.get(name)
+            if blob is not None:
+                with contextlib.suppress(ChannelError):
+                    decode(blob)  # a valid value: take it
+                    ref._blob = blob
+                    hits += 1
+                    continue
             try:
-                with os.fdopen(fd, "wb") as f:
-                    f.write(body)
-                os.replace(tmp, path)
-            except BaseException:
-                with contextlib.suppress(OSError):
-                    os.unlink(tmp)
-                raise
-            note += f"; wrote {path.name}"
-        except (OSError, NotPlain) as e:
-            note += f"; could not write {path.name} ({type(e).__name__})"
+                ref._compute()
+                computed += 1
+            except Exception as e:  # noqa: BLE001 -- the test that calls it reports the error
+                failed.append(f"{name}: {type(e).__name__}")
+        note = (f"{Path(test_file).name}: {len(refs)} reference(s), {hits} from {path.name}, {computed} computed"
+                + (f", {len(failed)} failed ({'; '.join(failed)})" if failed else "")
+                + f" in {time.monotonic() - t0:.2f} s")
+        if computed and not failed and write:
+            try:
+                note += _write(path, _pack(key, {n: r._blob for n, r in refs.items()}))
+            except NotPlain as e:  # larger than a message may be
+                note += f"; not cached ({e})"
     return note
+
+
+def _write(path: Path, body: bytes) -> str:
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")  # mode 0600
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(body)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+    except OSError as e:
+        return f"; could not write {path.name} ({type(e).__name__})"
+    return f"; wrote {path.name}"

@@ -182,3 +182,22 @@ def test_the_cache_never_reaches_the_student(tmp_path):
     log = (tmp_path / "o2" / "instructor.log").read_text()
     assert "cannot read" in log and "cannot write" in log and "read:" not in log and "planted" not in log
     assert cache_path(ex / "tests" / "test_hidden.py").read_bytes() == before and _computed(count) == 1
+
+
+def test_jobs_compute_a_missing_cache_once(tmp_path):
+    from photokit.grading.grade import grade_folder
+
+    ex, count = _toy(tmp_path)
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    for k in range(4):
+        shutil.copy(_correct(tmp_path), subs / f"s{k}.ipynb")
+    results = grade_folder(subs, ex, tmp_path / "graded", jobs=2)
+    assert [r.score for r in results] == [FULL] * 4 and _computed(count) == 1
+
+
+def test_an_unreadable_notebook_computes_no_reference(tmp_path):
+    ex, count = _toy(tmp_path)
+    bad = tmp_path / "bad.ipynb"
+    bad.write_text("not json")
+    assert grade(bad, ex, tmp_path / "o").score == 0 and _computed(count) == 0
