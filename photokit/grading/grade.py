@@ -1,8 +1,9 @@
 """Grading a submission: the verdict is decided in the grader's process, never in the student's.
 
-``grade(submission, exercise, out)`` reads the notebook as JSON, collects the instructor's tests (in
-this process: they never enter the student's), starts the student's notebook in an isolated child
-process (:mod:`photokit.grading.sandbox`), runs each test here with ``sub`` a proxy whose calls
+``grade(submission, exercise, out)`` reads the notebook as JSON, starts the student's notebook in an
+isolated child process (:mod:`photokit.grading.sandbox`), meanwhile collects the instructor's tests (in
+this process: they never enter the student's) and reads their ``@reference`` values from the cache or
+computes them (:mod:`photokit.grading.reference`), runs each test here with ``sub`` a proxy whose calls
 execute in the child and return plain values, kills everything the child started, and only then
 writes ``out/results.json`` (Gradescope's schema) and ``out/report.md`` (for the student), each
 atomically and size-capped.  ``grade_folder`` grades every notebook in a folder (``--jobs`` at once)
