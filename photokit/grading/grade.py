@@ -1,8 +1,9 @@
 """Grading a submission: the verdict is decided in the grader's process, never in the student's.
 
-``grade(submission, exercise, out)`` reads the notebook as JSON, collects the instructor's tests (in
-this process: they never enter the student's), starts the student's notebook in an isolated child
-process (:mod:`photokit.grading.sandbox`), runs each test here with ``sub`` a proxy whose calls
+``grade(submission, exercise, out)`` reads the notebook as JSON, starts the student's notebook in an
+isolated child process (:mod:`photokit.grading.sandbox`), meanwhile collects the instructor's tests (in
+this process: they never enter the student's) and reads their ``@reference`` values from the cache or
+computes them (:mod:`photokit.grading.reference`), runs each test here with ``sub`` a proxy whose calls
 execute in the child and return plain values, kills everything the child started, and only then
 writes ``out/results.json`` (Gradescope's schema) and ``out/report.md`` (for the student), each
 atomically and size-capped.  ``grade_folder`` grades every notebook in a folder (``--jobs`` at once)
@@ -321,13 +322,22 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
     if cells is not None and not any(c.strip() for c in cells):
         notes.append("The notebook has no code: nothing to grade.")
 
-    def collect_tests():
+    def collect_tests(references=True):
         from .collect import CollectError, collect
+        from .reference import prepare
 
         try:
-            cases = collect(ex.public_tests, default_timeout=ex.limits.test)
-            if ex.hidden_tests.is_file():
-                cases += collect(ex.hidden_tests, default_timeout=ex.limits.test)
+            cases = []
+            for path in (ex.public_tests, ex.hidden_tests):
+                if path is ex.hidden_tests and not path.is_file():
+                    continue
+                found = collect(path, default_timeout=ex.limits.test)
+                cases += found
+                # the expected values that do not depend on the submission: computed (or read from their cache)
+                # now, while the student's notebook starts in the child
+                note = prepare(path, found[0].func.__globals__) if found and references else None
+                if note:
+                    instructor.append(note)
             return cases, [c.meta() for c in cases]
         except CollectError as e:
             tests = _static_tests(ex)
@@ -339,11 +349,12 @@ def grade(submission, exercise, out, *, python: str | None = None, user=None) ->
             return [], tests
 
     if cells is None:
-        cases, tests = collect_tests()
+        cases, tests = collect_tests(references=False)  # nothing will run: the names and points only
         for t in tests:
             t.setdefault("missing_reason", "not run: the submission is not a readable notebook")
     else:
         # the child starts (interpreter, numpy, the notebook's cells) while this process imports the tests
+        # and computes (or reads) their @reference values
         holder: dict = {}
         status = _grade_in_child(ex, cells, collect_tests, holder, deadline, python, user, notes, instructor,
                                  problems, verdicts)
