@@ -399,16 +399,22 @@ def _assemble_by_images(p, st, cameras, points, shared):
             a, b = 2 * (cb[c] - lo), 2 * (cb[c + 1] - lo)
             U[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] = J2[a:b].T @ J2[a:b]
             gc[c * pc:(c + 1) * pc] = J2[a:b].T @ r2[a:b]
-        np.matmul(np.swapaxes(JX, 1, 2), Jc, out=WT[rows])
-        return _point_blocks(st.n_pt, p.pt_idx[rows], JX, rr)
+        return (Jc, JX, *_point_blocks(st.n_pt, p.pt_idx[rows], JX, rr))
 
     parts = min(st.threads, st.n_img) if n >= st.THREAD_MIN_OBS else 1
     cuts = split(cb, parts)
     blocks = run([lambda c0=c0, c1=c1: part(c0, c1) for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True)])
-    V, gp = blocks[0]
-    for Vk, gk in blocks[1:]:
+    V, gp = blocks[0][2:]
+    for _, _, Vk, gk in blocks[1:]:
         V += Vk
         gp += gk
+    # W' = J_X' J_c after the parts, in one call: a stack of small matrix products is one BLAS call
+    # each, and OpenBLAS serialises concurrent calls (two threads take three times as long)
+    if len(blocks) == 1:
+        np.matmul(np.swapaxes(blocks[0][1], 1, 2), blocks[0][0], out=WT)
+    else:
+        np.matmul(np.swapaxes(np.concatenate([b[1] for b in blocks]), 1, 2), np.concatenate([b[0] for b in blocks]),
+                  out=WT)
     return r, U, gc, V, gp, np.swapaxes(WT, 1, 2)
 
 
@@ -545,9 +551,9 @@ def _reduce_pairs(st, Vinv, Wr3, YT, S):
 
     pc, m = st.pc, len(Wr3)
     parts = min(st.threads, st.n_img) if m >= st.THREAD_MIN_OBS else 1
-    obs_cuts = (np.arange(parts + 1) * m) // parts
-    run([lambda lo=lo, hi=hi: np.matmul(Vinv[st.o_pt[lo:hi]], Wr3[lo:hi], out=YT[lo:hi])
-         for lo, hi in zip(obs_cuts[:-1], obs_cuts[1:], strict=True)])
+    # one call, never in parts: numpy multiplies a stack of small matrices by one BLAS call each, and
+    # OpenBLAS serialises concurrent calls (measured: two threads take three times as long)
+    np.matmul(Vinv[st.o_pt], Wr3, out=YT)
     Yr, Wr = YT.reshape(-1, pc), Wr3.reshape(-1, pc)  # rows 3o + k: column k of Y_o (resp. W_o)
     bounds = np.r_[st.pair_starts, len(st.pair_a)] * 3
     sb = st.self_bounds
