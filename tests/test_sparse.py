@@ -26,7 +26,7 @@ def test_sparse_reduced_system_gives_the_dense_adjustment(monkeypatch, trial, me
     monkeypatch.setattr(Structure, "SPARSE_MIN", 0)
     monkeypatch.setattr(Structure, "PAIRS_DENSE_MAX", 0)
     st = Structure(p)
-    assert st.sparse and not hasattr(st, "U_flat")  # no nc x nc scatter
+    assert st.sparse and "U_flat" not in vars(st)  # no nc x nc scatter
     U = assemble(p, st, p.cameras, p.points, p.shared)[1]
     assert sp.issparse(U)
     sparse = solve(p, method="lm", lambda0=1e-7)

@@ -16,6 +16,8 @@ border it for inner constraints.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .problem import Problem
@@ -80,13 +82,6 @@ class Structure:
         self.all_free_pt = len(o) == n
         self.o_pt = p.pt_idx[o]
         self.o_cols = cols[o]
-        q = self.q
-        # sparse pattern of W: rows = camera-side columns, cols = 3 * point + k
-        rows = np.repeat(cols[o], 3, axis=1)  # (m, q*3)
-        colsW = (3 * p.pt_idx[o])[:, None, None] + np.arange(3)[None, None, :]
-        colsW = np.broadcast_to(colsW, (len(o), q, 3)).reshape(len(o), q * 3)
-        self.W_rows = rows.ravel()
-        self.W_cols = colsW.ravel()
         # large blocks: U and the reduced system as sparse matrices, never nc x nc dense arrays
         pairs_ok = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES
         self.sparse = len(self.free_c) >= (self.PAIRS_DENSE_MAX if pairs_ok else self.SPARSE_MIN)
@@ -108,8 +103,23 @@ class Structure:
             self.cam_bounds = np.searchsorted(p.cam_idx, np.arange(n_img + 1))
         if self.sparse:
             self._sparse_U(p)
-        else:  # U scatter indices
-            self.U_flat = (cols[:, :, None] * self.nc + cols[:, None, :]).ravel()
+
+    # index arrays only some paths use, formed on first use (each is q or q^2 integers an observation)
+    @functools.cached_property
+    def W_rows(self):
+        """Row (camera-side column) of each entry of the per-observation ``W`` blocks, flattened."""
+        return np.repeat(self.o_cols, 3, axis=1).ravel()
+
+    @functools.cached_property
+    def W_cols(self):
+        """Column (``3 * point + k``) of each entry of the per-observation ``W`` blocks, flattened."""
+        colsW = (3 * self.o_pt)[:, None, None] + np.arange(3)[None, None, :]
+        return np.broadcast_to(colsW, (len(self.o), self.q, 3)).ravel()
+
+    @functools.cached_property
+    def U_flat(self):
+        """Where each entry of each observation's ``J_c' J_c`` goes in the dense ``U`` (flattened)."""
+        return (self.cols[:, :, None] * self.nc + self.cols[:, None, :]).ravel()
 
     def _pairs(self, p, n_img):
         # observation pairs sharing a (free) point, grouped by their camera pair: the off-diagonal
