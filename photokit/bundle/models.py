@@ -273,7 +273,14 @@ class BALModel:
         T[9:15] = table[:, 3:9].T
         if jacobians:
             T[15:24] = _right_jacobian(table[:, 0:3]).reshape(nc, 9).T
-        G = T if index is None else np.take(T, index, axis=1)  # (k, n)
+        if index is None:
+            G = T
+        else:
+            index = np.asarray(index)
+            if n and np.all(index[1:] >= index[:-1]) and 0 <= index[0] and index[-1] < nc:
+                G = np.repeat(T, np.bincount(index, minlength=nc), axis=1)  # sorted by camera: 4x a take
+            else:
+                G = np.take(T, index, axis=1)  # (k, n); an index out of range raises IndexError
         R00, R01, R02, R10, R11, R12, R20, R21, R22, t0, t1, t2, f, k1, k2 = G[:15]
         x0, x1, x2 = np.ascontiguousarray(X.T)
         P0 = R00 * x0 + R01 * x1 + R02 * x2 + t0  # P = R X + t
