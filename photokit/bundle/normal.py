@@ -130,7 +130,6 @@ class Structure:
         if len(o) == 0:  # every point is fixed (a set of resections): no off-diagonal blocks
             e = np.zeros(0, np.int64)
             self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
-            self.pair_cols_a = self.pair_cols_b = e
             return
         order = np.argsort(p.pt_idx[o], kind="stable")
         pts_sorted = p.pt_idx[o][order]
@@ -158,7 +157,6 @@ class Structure:
         if pa.size == 0:  # no point seen twice: no off-diagonal terms
             e = np.zeros(0, np.int64)
             self.pair_a = self.pair_b = self.pair_starts = self.pair_ca = self.pair_cb = e
-            self.pair_cols_a = self.pair_cols_b = e
             return
         key = ci_o[pa] * n_img + ci_o[pb]
         srt = np.argsort(key, kind="stable")
@@ -167,8 +165,6 @@ class Structure:
         self.pair_starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         ukey = key[self.pair_starts]
         self.pair_ca, self.pair_cb = ukey // n_img, ukey % n_img
-        self.pair_cols_a = (3 * self.pair_a[:, None] + np.arange(3)).ravel()  # rows into a (3m, pc) layout
-        self.pair_cols_b = (3 * self.pair_b[:, None] + np.arange(3)).ravel()
 
     PAIRS_MAX_IMAGES = 256  # up to this many images (and no shared block): one GEMM per image pair
     # threads for evaluating and reducing the normal equations (SolverOptions.num_threads, set by
@@ -577,8 +573,9 @@ def _reduce_pairs(st, Vinv, Wr3, YT, S):
         if k1 == k0:
             return
         lo, hi = bounds[k0], bounds[k1]
-        Ya = np.take(Yr, st.pair_cols_a[lo:hi], axis=0)  # (3 * pairs, pc), pairs sorted by image pair
-        Wb = np.take(Wr, st.pair_cols_b[lo:hi], axis=0)
+        # (3 * pairs, pc), pairs sorted by image pair: one (3, pc) block gathered per pair
+        Ya = np.take(YT.reshape(m, -1), st.pair_a[lo // 3:hi // 3], axis=0).reshape(-1, pc)
+        Wb = np.take(Wr3.reshape(m, -1), st.pair_b[lo // 3:hi // 3], axis=0).reshape(-1, pc)
         for k in range(k0, k1):
             s0, s1 = bounds[k] - lo, bounds[k + 1] - lo
             ca, cb = st.pair_ca[k] * pc, st.pair_cb[k] * pc
