@@ -721,3 +721,40 @@ def test_parallel_parts_return_in_order_and_raise_after_all_finished():
         run([bad, lambda: 0])
     np.testing.assert_array_equal(split([0, 10, 20, 30, 40], 2), [0, 2, 4])
     np.testing.assert_array_equal(split([0, 100, 101, 102], 2), [0, 1, 3])
+
+
+def test_speculative_linearisation_gives_the_same_iterations(monkeypatch):
+    """The bundle costs a candidate from its whole linearisation after an accepted step (and plainly
+    after a rejected one): the same iterations, accepted and rejected, as costing every candidate
+    plainly."""
+    from photokit.bundle import solver as bs
+
+    rng = np.random.default_rng(11)
+    poses, X, ci, pi, obs = _block(rng, noise=0.005)
+    fixedp = np.zeros(poses.shape, bool)
+    fixedp[0], fixedp[1, 3] = True, True
+    p = _problem(poses, X, ci, pi, obs, rng, fixed_params=fixedp)
+    p.cameras[0], p.cameras[1, 3] = poses[0], poses[1, 3]
+    bal = read_bal(BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2")
+    hard = read_bal(BAL_DIR / "problem-49-7776-pre.txt.bz2")  # LM rejects steps here
+    runs = [(hard, {"max_iter": 15}), (p, {"method": "gn-armijo", "max_iter": 30}), (bal, {"max_iter": 6})]
+    spec = [solve(q, **kw) for q, kw in runs]
+    counted = []
+    orig_init = bs._Linearisation.__init__
+
+    def counting_init(self, *a):
+        counted.append(1)
+        orig_init(self, *a)
+
+    monkeypatch.setattr(bs._Linearisation, "__init__", counting_init)
+    again = solve(*runs[2][:1], **runs[2][1])
+    evaluations = len(again.history)  # the start and one per candidate: all accepted on this problem
+    assert all(h["accepted"] for h in again.history) and len(counted) == evaluations  # no separate cost
+    monkeypatch.setattr(bs._BundleProblem, "linearise", lambda self, state: bs._Linearisation(self, state))
+    monkeypatch.setattr(bs._BundleProblem, "cost", lambda self, state: bs.cost(self.problem, *state))
+    plain = [solve(q, **kw) for q, kw in runs]
+    assert any(not h["accepted"] for h in spec[0].history)  # problem-49 has rejected steps
+    for a, b in zip(spec, plain, strict=True):
+        assert [h["accepted"] for h in a.history] == [h["accepted"] for h in b.history]
+        np.testing.assert_allclose([h["cost"] for h in a.history], [h["cost"] for h in b.history], rtol=1e-9)
+        assert a.converged == b.converged

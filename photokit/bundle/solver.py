@@ -173,12 +173,30 @@ class _BundleProblem:
         self.st.threads = int(threads)
         w = problem.obs / problem.sigma[:, None]
         self.data_norm = float(np.sqrt(np.sum(w * w)))
+        # Speculative linearisation: after an accepted step the next candidate is most likely accepted
+        # too, so its cost is taken from its whole linearisation, which the minimiser then asks for
+        # (saving the separate cost evaluation).  A candidate that is rejected wastes it once; the next
+        # candidates are then costed plainly until a step is accepted again.
+        self._spec = None  # (state, linearisation) of the last costed candidate
+        self._speculate = True
 
     def linearise(self, state):
+        spec, self._spec = self._spec, None
+        self._speculate = True  # a step was accepted (or the start): speculate on the next candidate
+        if spec is not None and spec[0] is state:
+            return spec[1]
         return _Linearisation(self, state)
 
     def cost(self, state):
         p, st = self.problem, self.st
+        if self._spec is not None:  # the last speculation was not used: its candidate was rejected
+            self._spec, self._speculate = None, False
+        if self._speculate:
+            with np.errstate(over="ignore", invalid="ignore"):
+                lin = _Linearisation(self, state)
+            if np.isfinite(lin.cost):
+                self._spec = (state, lin)
+            return lin.cost
         with np.errstate(over="ignore", invalid="ignore"):
             parts = st.threads if len(p.obs) >= st.THREAD_MIN_OBS else 1
             if parts == 1:
