@@ -23,6 +23,8 @@ def run(tasks):
     this one -- and return their results in order (an exception of any is raised here, after all
     have finished)."""
     global _POOL
+    if not tasks:
+        return []
     if len(tasks) == 1:
         return [tasks[0]()]
     with _LOCK:
@@ -42,9 +44,12 @@ def run(tasks):
 
 def split(bounds, parts):
     """Indices into the increasing array ``bounds`` (``bounds[0] = 0``, ``bounds[-1]`` the total work)
-    that cut it into ``parts`` pieces of about equal work; returns ``parts + 1`` indices from 0 to
-    ``len(bounds) - 1``."""
+    that cut it into at most ``parts`` pieces of about equal work, none empty of indices; returns the
+    increasing cut indices from 0 to ``len(bounds) - 1`` (fewer pieces when there are fewer indices)."""
     bounds = np.asarray(bounds)
+    last = len(bounds) - 1
+    if last < 1:
+        raise ValueError("split needs at least one piece of work (two bounds)")
     want = bounds[-1] * np.arange(1, parts) / parts
-    cuts = np.clip(np.searchsorted(bounds, want), 1, len(bounds) - 1)
-    return np.r_[0, cuts, len(bounds) - 1].astype(np.int64)
+    cuts = np.clip(np.searchsorted(bounds, want), 1, last)
+    return np.unique(np.r_[0, cuts, last]).astype(np.int64)

@@ -409,7 +409,9 @@ def _assemble_by_images(p, st, cameras, points, shared):
 
     parts = min(st.threads, st.n_img) if n >= st.THREAD_MIN_OBS else 1
     cuts = split(cb, parts)
-    blocks = run([lambda c0=c0, c1=c1: part(c0, c1) for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True)])
+    # parts without observations (images none of which is seen) are left out: their U blocks stay zero
+    blocks = run([lambda c0=c0, c1=c1: part(c0, c1) for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True)
+                  if cb[c1] > cb[c0]])
     V, gp = blocks[0][2:]
     for _, _, Vk, gk in blocks[1:]:
         V += Vk
