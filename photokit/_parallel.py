@@ -7,15 +7,31 @@ once on separate cores without copying anything.  One pool, created on first use
 
 from __future__ import annotations
 
+import contextvars
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["run", "split"]
+__all__ = ["run", "split", "parts"]
 
 _POOL: ThreadPoolExecutor | None = None
 _LOCK = threading.Lock()
+
+
+def _after_fork_in_child():  # a forked child has the pool object but not its threads: start afresh
+    global _POOL, _LOCK
+    _POOL, _LOCK = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def parts(threads: int, pieces: int) -> int:
+    """How many parts to cut ``pieces`` units of work into for ``threads`` threads: no more than the
+    pieces, nor than the machine's cores (a thread per core is all the parts can use)."""
+    return max(1, min(int(threads), int(pieces), os.cpu_count() or 1))
 
 
 def run(tasks):
@@ -31,7 +47,8 @@ def run(tasks):
         if _POOL is None or _POOL._max_workers < len(tasks) - 1:
             _POOL = ThreadPoolExecutor(max_workers=len(tasks) - 1, thread_name_prefix="photokit")
         pool = _POOL
-    futures = [pool.submit(t) for t in tasks[:-1]]
+    # each part runs in a copy of this thread's context: numpy's errstate is a context variable
+    futures = [pool.submit(contextvars.copy_context().run, t) for t in tasks[:-1]]
     try:
         last = tasks[-1]()
     finally:

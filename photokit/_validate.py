@@ -136,3 +136,19 @@ def row_index(index, n_rows: int, what: str = "index") -> np.ndarray:
     if i.size and (i.min() < 0 or i.max() >= n_rows):
         raise ShapeError(f"{what} refers to a row that does not exist (valid: 0..{n_rows - 1}).")
     return i
+
+
+def normal_upper_quantile(p, name: str, *, two_sided: bool = False) -> float:
+    """``z`` with ``P(Z > z) = p`` (``P(|Z| > z) = p`` if ``two_sided``) for the standard normal ``Z``
+    (``statistics.NormalDist``, not ``scipy.stats``: its import costs half a second), accurate for
+    tiny ``p``.
+
+    Raises
+    ------
+    ShapeError : ``p`` is not a probability strictly between 0 and 1 (``name`` says which)
+    """
+    from statistics import NormalDist
+
+    if not (isinstance(p, (int, float, np.floating)) and 0.0 < float(p) < 1.0):
+        raise ShapeError(f"{name} must be a probability strictly between 0 and 1, got {p!r}.")
+    return -NormalDist().inv_cdf(float(p) / 2 if two_sided else float(p))

@@ -420,8 +420,10 @@ def data_snooping(res: Adjustment, alpha: float = 0.001, beta: float = 0.2) -> S
     quantiles come from the standard library (``statistics.NormalDist``, accurate to a few ulp), not
     ``scipy.stats``, whose import costs half a second: the grader calls this on its hot path.
     """
-    from statistics import NormalDist
+    from ._validate import normal_upper_quantile
 
+    k = normal_upper_quantile(alpha, "alpha", two_sided=True)
+    delta0 = k + normal_upper_quantile(beta, "beta")
     P, A, Qxx = res.P, res.A, res.Qxx
     if P.ndim == 1:
         Pv = P * res.residuals
@@ -434,8 +436,6 @@ def data_snooping(res: Adjustment, alpha: float = 0.001, beta: float = 0.2) -> S
     d = np.maximum(d, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(d > 0, Pv / (res.sigma0_prior * np.sqrt(d)), 0.0)
-        k = NormalDist().inv_cdf(1 - alpha / 2)
-        delta0 = k + NormalDist().inv_cdf(1 - beta)
         mdb = np.where(d > 0, delta0 * res.sigma0_prior / np.sqrt(d), np.inf)
         r = res.redundancy_numbers
         bar = np.where(r > 0, np.sqrt(np.maximum(1 - r, 0) / r) * delta0, np.inf)

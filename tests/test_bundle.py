@@ -340,6 +340,9 @@ def test_bundle_redundancy_numbers_equal_the_dense_hat_matrix():
     p = _problem(poses, X, ci, pi, obs, rng, **kw)
     r = solve(p)
     sn = normalized_residuals(p, r)
+    for bad in (0, 1, -1e-3, float("nan")):  # not a probability: refused, not a silent "no suspects"
+        with pytest.raises(ShapeError, match="strictly between 0 and 1"):
+            normalized_residuals(p, r, alpha=bad)
     J = design_matrix(p, r.cameras, r.points).toarray()
     N = J.T @ J
     nc = p.cameras.size
@@ -675,9 +678,11 @@ def test_threads_give_the_same_adjustment(threads, monkeypatch):
     """num_threads cuts the linearisation and the Schur reduction into parts run at once: the same
     normal equations, so the same iterations and the same solution (to rounding), with weights, fixed
     parameters and an unsorted observation order included."""
+    from photokit import _parallel
     from photokit.bundle.normal import Structure
 
     monkeypatch.setattr(Structure, "THREAD_MIN_OBS", 0)  # the small block is cut into parts too
+    monkeypatch.setattr(_parallel.os, "cpu_count", lambda: 64)  # into as many parts as asked
     rng = np.random.default_rng(7)
     poses, X, ci, pi, obs = _block(rng, noise=0.005)
     fixedp = np.zeros(poses.shape, bool)
@@ -758,3 +763,59 @@ def test_speculative_linearisation_gives_the_same_iterations(monkeypatch):
         assert [h["accepted"] for h in a.history] == [h["accepted"] for h in b.history]
         np.testing.assert_allclose([h["cost"] for h in a.history], [h["cost"] for h in b.history], rtol=1e-9)
         assert a.converged == b.converged
+
+
+def test_threads_on_uneven_images_huge_counts_errstate_and_fork(monkeypatch):
+    """More parts than the work divides into (a part with no observations), an absurd num_threads, the
+    floating-point error state inside the parts, and a forked child after a threaded solve."""
+    import multiprocessing as mp
+    import threading
+    import warnings
+
+    from photokit import _parallel
+    from photokit.bundle.solver import _BundleProblem
+    from photokit.io import read_dbat_xml
+
+    monkeypatch.setattr(_parallel.os, "cpu_count", lambda: 64)  # cut into as many parts as asked
+    p = read_dbat_xml(BAL_DIR.parent / "dbat_projects" / "script" / "sxb" / "sxb.xml").problem  # collinearity, 5 images
+    rep = lambda a: np.concatenate([a] * 4)  # noqa: E731 -- above THREAD_MIN_OBS observations
+    p = p.replace(cam_idx=rep(p.cam_idx), pt_idx=rep(p.pt_idx), obs=rep(p.obs), sigma=rep(p.sigma))
+    one = solve(p, num_threads=1, max_iter=3)
+    for threads in (2, 3, 4, 5, 10**8):  # 5: the cuts of the images repeat -- an empty part
+        many = solve(p, num_threads=threads, max_iter=3)
+        np.testing.assert_allclose([h["cost"] for h in many.history], [h["cost"] for h in one.history], rtol=1e-10)
+    assert threading.active_count() < 70  # the parts are capped by the images and the cores
+    bal = read_bal(BAL_DIR / "trafalgar-21-11315-psba-nodist.txt.bz2")
+    cams = bal.cameras.copy()
+    cams[:, 3] = 1e300  # overflow in every part
+    bp = _BundleProblem(bal, False, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(2):  # speculative (a threaded linearisation), then plain (a threaded cost)
+            assert not np.isfinite(bp.cost((cams, bal.points, bal.shared)))
+    with mp.get_context("fork").Pool(1) as pool:  # the pool's threads do not survive a fork: rebuilt
+        res = pool.apply_async(_threaded_cost_in_child, (p,))
+        assert res.get(timeout=60) == pytest.approx(one.initial_cost, rel=1e-12)
+
+
+def _threaded_cost_in_child(p):
+    from photokit.bundle.solver import _BundleProblem
+
+    return _BundleProblem(p, False, 2).cost((p.cameras, p.points, p.shared))
+
+
+def test_structure_keeps_the_pair_path_for_short_tracks_only():
+    """300-600 free columns: the pair GEMMs for short tracks (BAL problem-49), the sparse path when every
+    point is seen in many images (the pairs grow with the square of the tracks)."""
+    from photokit.bundle.normal import Structure
+
+    p49 = read_bal(BAL_DIR / "problem-49-7776-pre.txt.bz2")
+    st = Structure(p49)
+    assert 300 <= len(st.free_c) < Structure.PAIRS_DENSE_MAX and st.use_pairs and not st.sparse
+    n_img, n_pt = 45, 100  # every point in every image: 22 pairs per observation
+    ring = p49.replace(cameras=p49.cameras[:n_img], points=p49.points[:n_pt], cam_idx=np.repeat(np.arange(n_img), n_pt),
+                       pt_idx=np.tile(np.arange(n_pt), n_img), obs=np.zeros((n_img * n_pt, 2)),
+                       sigma=np.ones(n_img * n_pt), fixed_params=None, fixed_points=None)
+    st = Structure(ring)
+    assert len(st.free_c) >= 300 and st.n_pairs_estimate > Structure.PAIRS_MAX_PER_OBS * ring.n_obs
+    assert st.sparse and not st.use_pairs

@@ -106,6 +106,15 @@ def test_full_weight_matrix_matches_whitening(rng):
     s2 = lsq.data_snooping(lsq.adjust_linear(A, y, np.diag(p)))
     np.testing.assert_allclose(s1.w, s2.w, rtol=1e-10)
     np.testing.assert_allclose(s1.mdb, s2.mdb, rtol=1e-10)
+    # the quantiles are the normal ones (statistics.NormalDist); a level that is no probability is refused
+    from scipy.stats import norm
+
+    s3 = lsq.data_snooping(lsq.adjust_linear(A, y, p), alpha=1e-12, beta=0.05)
+    assert s3.critical == pytest.approx(norm.isf(0.5e-12), rel=1e-12)
+    assert s3.delta0 == pytest.approx(norm.isf(0.5e-12) + norm.isf(0.05), rel=1e-12)
+    for bad in ({"alpha": 0}, {"alpha": 1.0}, {"alpha": float("nan")}, {"beta": 0}, {"beta": -0.2}):
+        with pytest.raises(ShapeError, match="strictly between 0 and 1"):
+            lsq.data_snooping(lsq.adjust_linear(A, y, p), **bad)
 
 
 def test_global_test(rng):

@@ -83,8 +83,13 @@ class Structure:
         self.o_pt = p.pt_idx[o]
         self.o_cols = cols[o]
         # large blocks: U and the reduced system as sparse matrices, never nc x nc dense arrays
+        # the pair path holds one (3, q) block of each side of every observation pair: fine for short
+        # tracks, not when every point is seen in many images (pairs grow with the square of a track)
+        k = np.bincount(self.o_pt, minlength=n_pt) if len(o) else np.zeros(0, np.int64)
+        self.n_pairs_estimate = int(np.sum(k * (k - 1)) // 2)
         pairs_ok = ps == 0 and n_img <= self.PAIRS_MAX_IMAGES
-        self.sparse = len(self.free_c) >= (self.PAIRS_DENSE_MAX if pairs_ok else self.SPARSE_MIN)
+        short_tracks = self.n_pairs_estimate <= self.PAIRS_MAX_PER_OBS * max(len(o), 1)
+        self.sparse = len(self.free_c) >= (self.PAIRS_DENSE_MAX if pairs_ok and short_tracks else self.SPARSE_MIN)
         self.use_pairs = pairs_ok and not self.sparse
         if self.use_pairs:
             self._pairs(p, n_img)
@@ -185,6 +190,11 @@ class Structure:
     # 180-340 CG iterations a step, 93 s for the adjustment against 5.1 s dense; the well-conditioned
     # aerial block of 720 columns 60 a step (0.11 s against 0.19 s dense)
     PAIRS_DENSE_MAX = 600
+    # ... if the observation pairs are at most this many per observation (Trafalgar 1.6, problem-49 2.9;
+    # a ring of 85 images all seeing 1500 points 42: the pair path took 3.4 GB and 6.8 s there against
+    # 0.66 GB and 2.9 s sparse).  Below SPARSE_MIN the pair path stays, long tracks or not (30 images
+    # all seeing 2000 points: 1.3 s against 4.0 s for the sparse product, 0.54 GB against 0.29 GB)
+    PAIRS_MAX_PER_OBS = 8
     PCG_MIN = 300
     PCG_RTOL = 1e-6
     PCG_MAXITER = 500  # Ceres's max_linear_solver_iterations
@@ -379,6 +389,7 @@ def _assemble_by_images(p, st, cameras, points, shared):
     shared block: ``U`` is block diagonal (one GEMM per image), and the observations are cut at image
     boundaries into ``st.threads`` parts evaluated and accumulated at once (disjoint rows of ``r``
     and ``W'``, disjoint blocks of ``U``; the parts' point blocks are summed)."""
+    from .. import _parallel
     from .._parallel import run, split
 
     n, pc, nc, cb = len(p.obs), st.pc, st.nc, st.cam_bounds
@@ -407,7 +418,7 @@ def _assemble_by_images(p, st, cameras, points, shared):
             gc[c * pc:(c + 1) * pc] = J2[a:b].T @ r2[a:b]
         return (Jc, JX, *_point_blocks(st.n_pt, p.pt_idx[rows], JX, rr))
 
-    parts = min(st.threads, st.n_img) if n >= st.THREAD_MIN_OBS else 1
+    parts = _parallel.parts(st.threads, st.n_img) if n >= st.THREAD_MIN_OBS else 1
     cuts = split(cb, parts)
     # parts without observations (images none of which is seen) are left out: their U blocks stay zero
     blocks = run([lambda c0=c0, c1=c1: part(c0, c1) for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True)
@@ -555,10 +566,11 @@ def _reduce_pairs(st, Vinv, Wr3, YT, S):
     ``st.threads`` parts at once.  A part owns the images ``[c0, c1)``: their diagonal blocks and the
     blocks ``(ca, cb)``, ``(cb, ca)`` of the pairs whose first image ``ca`` it owns (the pairs are kept
     with ``ca <= cb``), so no two parts write the same block."""
+    from .. import _parallel
     from .._parallel import run, split
 
     pc, m = st.pc, len(Wr3)
-    parts = min(st.threads, st.n_img) if m >= st.THREAD_MIN_OBS else 1
+    parts = _parallel.parts(st.threads, st.n_img) if m >= st.THREAD_MIN_OBS else 1
     # one call, never in parts: numpy multiplies a stack of small matrices by one BLAS call each, and
     # OpenBLAS serialises concurrent calls (measured: two threads take three times as long)
     np.matmul(Vinv[st.o_pt], Wr3, out=YT)

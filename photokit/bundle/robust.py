@@ -76,9 +76,11 @@ def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float
     Raises
     ------
     DatumDefectError : the reduced system at the solution is singular (choose a datum first)
+    ShapeError : ``alpha`` is not strictly between 0 and 1
     """
-    from statistics import NormalDist  # not scipy.stats: its import costs half a second
+    from .._validate import normal_upper_quantile
 
+    k = normal_upper_quantile(alpha, "alpha", two_sided=True)  # refuses an alpha outside (0, 1)
     from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
     st = Structure(problem)
@@ -120,7 +122,6 @@ def normalized_residuals(problem: Problem, result: BundleResult, *, alpha: float
     v = (problem.obs - uv) * s[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(r > 1e-12, v / np.sqrt(r), 0.0)
-    k = NormalDist().inv_cdf(1 - alpha / 2)
     big = np.abs(w).max(axis=1)
     sus = np.flatnonzero(big > k)
     sus = sus[np.argsort(-big[sus])]

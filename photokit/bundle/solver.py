@@ -198,10 +198,12 @@ class _BundleProblem:
                 self._spec = (state, lin)
             return lin.cost
         with np.errstate(over="ignore", invalid="ignore"):
-            parts = st.threads if len(p.obs) >= st.THREAD_MIN_OBS else 1
+            from .. import _parallel
+
+            parts = _parallel.parts(st.threads, st.n_img) if len(p.obs) >= st.THREAD_MIN_OBS else 1
             if parts == 1:
                 return cost(p, *state)
-            from .._parallel import run
+            run = _parallel.run
 
             def part(rows):
                 uv = p.evaluate(*state, jacobians=False, rows=rows)[0]
