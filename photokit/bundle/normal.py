@@ -289,7 +289,7 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         observations of free points
     """
     shared = p.shared if shared is None else shared
-    if st.cam_bounds is not None and st.all_free_pt:
+    if st.cam_bounds is not None:
         return _add_priors(p, st, cameras, points, shared, *_assemble_by_images(p, st, cameras, points, shared))
     uv, Jc, JX = p.evaluate(cameras, points, shared)
     r = p.obs - uv
@@ -314,17 +314,6 @@ def assemble(p: Problem, st: Structure, cameras, points, shared=None):
         gc = np.bincount(st.cols.ravel(), weights=(JcT @ r[:, :, None]).ravel(), minlength=st.nc).astype(float,
                                                                                                          copy=False)
         U = np.zeros(st.nc)  # the diagonal of the priors, added to the blocks below
-    elif st.cam_bounds is not None:  # U block-diagonal over the images: one GEMM each
-        pc = st.pc
-        J2 = Jc.reshape(-1, pc)
-        r2 = r.reshape(-1)
-        U = np.zeros((st.nc, st.nc))
-        gc = np.zeros(st.nc)
-        cb = 2 * st.cam_bounds
-        for c in range(st.n_img):
-            Jb = J2[cb[c]:cb[c + 1]]
-            U[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] = Jb.T @ Jb
-            gc[c * pc:(c + 1) * pc] = Jb.T @ r2[cb[c]:cb[c + 1]]
     else:
         U = np.bincount(st.U_flat, weights=(JcT @ Jc).ravel(), minlength=st.nc * st.nc).astype(float, copy=False)
         U = U.reshape(st.nc, st.nc)
@@ -385,10 +374,10 @@ def _point_blocks(n_pt, pts, JX, r):
 
 
 def _assemble_by_images(p, st, cameras, points, shared):
-    """:func:`assemble`'s observation blocks for observations sorted by image, every point free and no
-    shared block: ``U`` is block diagonal (one GEMM per image), and the observations are cut at image
-    boundaries into ``st.threads`` parts evaluated and accumulated at once (disjoint rows of ``r``
-    and ``W'``, disjoint blocks of ``U``; the parts' point blocks are summed)."""
+    """:func:`assemble`'s observation blocks for observations sorted by image and no shared block:
+    ``U`` is block diagonal (one GEMM per image), and the observations are cut at image boundaries
+    into ``st.threads`` parts evaluated and accumulated at once (disjoint rows of ``r``, disjoint
+    blocks of ``U``; the parts' point blocks, over the observations of free points, are summed)."""
     from .. import _parallel
     from .._parallel import run, split
 
@@ -396,7 +385,7 @@ def _assemble_by_images(p, st, cameras, points, shared):
     r = np.empty((n, 2))
     U = np.zeros((nc, nc))
     gc = np.zeros(nc)
-    WT = np.empty((n, 3, pc))  # W' per observation
+    WT = np.empty((len(st.o), 3, pc))  # W' per observation of a free point
 
     def part(c0, c1):
         lo, hi = cb[c0], cb[c1]
@@ -416,7 +405,10 @@ def _assemble_by_images(p, st, cameras, points, shared):
             a, b = 2 * (cb[c] - lo), 2 * (cb[c + 1] - lo)
             U[c * pc:(c + 1) * pc, c * pc:(c + 1) * pc] = J2[a:b].T @ J2[a:b]
             gc[c * pc:(c + 1) * pc] = J2[a:b].T @ r2[a:b]
-        return (Jc, JX, *_point_blocks(st.n_pt, p.pt_idx[rows], JX, rr))
+        if st.all_free_pt:
+            return (Jc, JX, *_point_blocks(st.n_pt, p.pt_idx[rows], JX, rr))
+        free = st.obs_free_pt[rows]
+        return (Jc, JX, *_point_blocks(st.n_pt, p.pt_idx[rows][free], JX[free], rr[free]))
 
     parts = _parallel.parts(st.threads, st.n_img) if n >= st.THREAD_MIN_OBS else 1
     cuts = split(cb, parts)
@@ -429,11 +421,11 @@ def _assemble_by_images(p, st, cameras, points, shared):
         gp += gk
     # W' = J_X' J_c after the parts, in one call: a stack of small matrix products is one BLAS call
     # each, and OpenBLAS serialises concurrent calls (two threads take three times as long)
-    if len(blocks) == 1:
-        np.matmul(np.swapaxes(blocks[0][1], 1, 2), blocks[0][0], out=WT)
-    else:
-        np.matmul(np.swapaxes(np.concatenate([b[1] for b in blocks]), 1, 2), np.concatenate([b[0] for b in blocks]),
-                  out=WT)
+    Jc, JX = (blocks[0][0], blocks[0][1]) if len(blocks) == 1 else \
+        (np.concatenate([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]))
+    if not st.all_free_pt:
+        Jc, JX = Jc[st.o], JX[st.o]
+    np.matmul(np.swapaxes(JX, 1, 2), Jc, out=WT)
     return r, U, gc, V, gp, np.swapaxes(WT, 1, 2)
 
 
